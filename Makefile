@@ -1,0 +1,33 @@
+# Set-up happens on first use: `make compare` or `make test` on a fresh checkout creates .venv
+# with the Python that .python-version names (pyenv resolves it) and installs the project.
+PYTHON ?= python
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+PYTEST_FLAGS := -W error::DeprecationWarning -W error::FutureWarning -W error::PendingDeprecationWarning
+
+.PHONY: compare test lint format benchmark
+
+$(STAMP): pyproject.toml
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 12) else "mesa-rtd needs Python >= 3.12 (found " + sys.version.split()[0] + "); install it with pyenv, which reads .python-version")'
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	@touch $(STAMP)
+
+compare: $(STAMP)
+	$(BIN)/python -m models.mjr.train
+
+test: $(STAMP)
+	$(BIN)/python -m pytest $(PYTEST_FLAGS)
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+format: $(STAMP)
+	$(BIN)/ruff format .
+	$(BIN)/ruff check --fix .
+
+benchmark: $(STAMP)
+	$(BIN)/python benchmarks/segment_steps.py

@@ -1,0 +1,124 @@
+"""Activation in the influence graph's order: act root→terminal, feed back terminal→root.
+
+Holds :class:`InfluenceActivation`, the "scheduler" of collective RL. Any model whose agents form
+an influence graph (a chain arm, a tree-shaped robot, a supply chain) gets from it:
+
+* :meth:`~InfluenceActivation.act`: every learning agent chooses and performs an action, each
+  after all agents that act on it, so it sees the state they put it in.
+* :meth:`~InfluenceActivation.feed_back`: in reverse order, every learning agent learns from the
+  feedback it has received, then sends its own feedback to every learning agent upstream within
+  the distance limit. An agent that hears from no learning agent downstream (the one acting on
+  the arm's terminal segment, or every agent when feedback is switched off with
+  ``max_distance=0``) learns from the environment instead.
+
+Because the order is reverse-topological, an agent has heard from everything downstream before
+it learns, and the values it sends upstream already include this step's update, so the reward
+travels the whole chain within one time step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable
+
+from mesa_rtd.agent import CollectiveAgent
+from mesa_rtd.influence import InfluenceGraph, check_max_distance
+
+
+def _is_learner(node: Hashable) -> bool:
+    return isinstance(node, CollectiveAgent) and node.learner is not None
+
+
+class InfluenceActivation:
+    """Acts and feeds back along an influence graph.
+
+    Args:
+        graph: Who acts on whom. Nodes that are not learning :class:`CollectiveAgent` instances
+            (a terminal segment, a customer) take part in distances but do not act or learn.
+        max_distance: Feedback reaches agents up to this influence distance; ``None`` for no limit,
+            1 for plain RTD (eq. 4–5), 0 for independent learners.
+        simultaneous: If true, all agents observe before any performs (one composite action on a
+            composite state, as in joint learning); otherwise each observes just before it acts.
+        split_reward: If true, agents learning from the environment share the reward equally
+            (local-joint learning); otherwise each gets all of it.
+    """
+
+    def __init__(
+        self,
+        graph: InfluenceGraph,
+        *,
+        max_distance: int | None = None,
+        simultaneous: bool = False,
+        split_reward: bool = False,
+    ) -> None:
+        self.graph = graph
+        self.max_distance = check_max_distance(max_distance)
+        self.simultaneous = bool(simultaneous)
+        self.split_reward = bool(split_reward)
+        self.agents: tuple[CollectiveAgent, ...] = tuple(
+            node for node in graph.acting_order() if _is_learner(node)
+        )
+        if not self.agents:
+            raise ValueError("graph: the influence graph holds no learning CollectiveAgent")
+        # Who each agent sends feedback to, computed once: the graph does not change in a run.
+        self.upstream: dict[CollectiveAgent, tuple[tuple[CollectiveAgent, int], ...]] = {
+            agent: tuple(
+                (node, d)
+                for node, d in graph.upstream(agent, self.max_distance)
+                if _is_learner(node)
+            )
+            for agent in self.agents
+        }
+        heard = {node for targets in self.upstream.values() for node, _ in targets}
+        self.environment_facing: tuple[CollectiveAgent, ...] = tuple(
+            agent for agent in self.agents if agent not in heard
+        )
+        self._environment_facing = frozenset(self.environment_facing)
+        self._feedback_order = self.agents[::-1]
+
+    def acting_order(self) -> tuple[CollectiveAgent, ...]:
+        """Learning agents root→terminal."""
+        return self.agents
+
+    def feedback_order(self) -> tuple[CollectiveAgent, ...]:
+        """Learning agents terminal→root."""
+        return self._feedback_order
+
+    def act(self) -> None:
+        """Every learning agent chooses and performs an action, in acting order."""
+        if self.simultaneous:
+            actions = [agent.choose() for agent in self.agents]
+            for agent, action in zip(self.agents, actions, strict=True):
+                agent.perform(action)
+        else:
+            for agent in self.agents:
+                agent.act()
+
+    def feed_back(self, reward: float, terminal: bool = False) -> float:
+        """Propagate feedback terminal→root after the environment gave ``reward``.
+
+        Args:
+            reward: The step's reward.
+            terminal: Whether the step ended the episode in a terminal state (target reached).
+
+        Returns:
+            The mean over learning agents of the weighted mean |RTD error| each learned from.
+        """
+        environment_facing = self._environment_facing
+        share = reward / len(environment_facing) if self.split_reward else reward
+        upstream = self.upstream
+        total = 0.0
+        for agent in self._feedback_order:
+            if agent in environment_facing:
+                agent.receive(agent.environment_feedback(share, terminal), 1)
+            total += agent.learn()
+            targets = upstream[agent]
+            if targets:
+                message = agent.feedback(reward)
+                for target, distance in targets:
+                    target.receive(message, distance)
+        return total / len(self.agents)
+
+    def end_episode(self) -> None:
+        """Every learning agent forgets its traces."""
+        for agent in self.agents:
+            agent.end_episode()

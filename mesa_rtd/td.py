@@ -1,0 +1,288 @@
+"""TD control rules, written once for temporal TD and for Related TD (RTD).
+
+Holds :class:`Feedback`, the message an agent learns from, the base class :class:`TDLearner`
+and the shipped rules :class:`QLearning`, :class:`Sarsa`, :class:`SarsaLambda`,
+:class:`WatkinsQLambda` and :class:`PengQLambda`.
+
+A learner owns one action-value store and the eligibility traces over its own (state, action)
+visits. One time step is:
+
+1. :meth:`TDLearner.start` with the pair (s_t, a_t) it just chose: the traces of earlier pairs
+   fade by :meth:`~TDLearner.trace_discount` (γλ; Watkins cuts to 0 after an exploratory
+   choice) and (s_t, a_t) becomes the current pair.
+2. :meth:`TDLearner.receive` once per message, weight w. For a message (r, value of the next
+   agent or state) the error is eq. (4) of the paper, δ = r + γ·v − Q(s_t, a_t), with
+   v = :meth:`~TDLearner.next_value` (best value for Q-style rules, the chosen action's value for
+   SARSA-style). All messages of a step are measured against the same Q(s_t, a_t), so their
+   order does not matter.
+3. :meth:`TDLearner.learn` applies Σ_w α·w·δ once: to the current pair with trace 1 and to every
+   earlier eligible pair (s, a) with its trace e(s, a) — eq. (5) and (9) with eligibility
+   traces, the RTD error taking the TD error's place in SARSA(λ)'s update.
+
+With λ = 0 every trace fades to 0 at step 1, so each λ rule is its one-step rule exactly.
+In plain temporal TD there is one message per step: the reward and the learner's own value of
+the next state. In RTD the messages come from the agents this one acted on.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable
+from dataclasses import dataclass
+
+from mesa_rtd._validation import check_choice, check_real
+from mesa_rtd.values import ActionValues
+
+
+@dataclass(frozen=True, slots=True)
+class Feedback:
+    """A message a learner learns from.
+
+    In RTD (eq. 4) agent B sends it to agent A that acted on it: the reward r and B's values
+    for the state s_b that A put it in. In temporal TD it is the reward and the learner's own
+    values of its next state.
+
+    Attributes:
+        reward: The reward r.
+        chosen_value: Q_B(s_b, b) for the action b that was (or will be, in expectation) taken.
+        best_value: max over b of Q_B(s_b, b).
+    """
+
+    reward: float
+    chosen_value: float
+    best_value: float
+
+    @classmethod
+    def terminal(cls, reward: float) -> Feedback:
+        """Feedback on reaching a terminal state: no value follows."""
+        return cls(reward, 0.0, 0.0)
+
+
+TRACE_KINDS = ("accumulating", "replacing")
+
+
+class TDLearner:
+    """Base class of the TD control rules; subclasses override the hooks.
+
+    Hooks (override one or two to make a new rule):
+
+    * :meth:`next_value` — which value of the feedback the error bootstraps from.
+    * :meth:`td_error` — how the error is formed from reward, next value and current value.
+    * :meth:`step_size` — the learning rate for a given error (e.g. hysteretic learning).
+    * :meth:`trace_discount` — how much earlier pairs' traces fade per time step.
+    * :meth:`trace_error` — the error applied along the traces (Peng-Q(λ) differs here).
+
+    Args:
+        values: The action-value store this learner updates.
+        alpha: Learning rate α, in (0, 1].
+        gamma: Discount γ, in [0, 1].
+        trace_decay: Eligibility discount λ, in [0, 1]; unused by one-step rules.
+        traces: ``"accumulating"`` (e += 1 on a visit) or ``"replacing"`` (e = 1).
+        trace_cutoff: Traces below this are dropped, which bounds the work per step.
+    """
+
+    #: Name used in registries and saved files.
+    name = "td"
+
+    def __init__(
+        self,
+        values: ActionValues,
+        *,
+        alpha: float = 0.1,
+        gamma: float = 0.7,
+        trace_decay: float = 0.9,
+        traces: str = "accumulating",
+        trace_cutoff: float = 1e-4,
+    ) -> None:
+        self.alpha = check_real("alpha", alpha, low=0.0, high=1.0, low_open=True)
+        self.gamma = check_real("gamma", gamma, low=0.0, high=1.0)
+        self.trace_decay = check_real("trace_decay", trace_decay, low=0.0, high=1.0)
+        self.traces = check_choice("traces", traces, TRACE_KINDS)
+        self.trace_cutoff = check_real("trace_cutoff", trace_cutoff, low=0.0, high=1.0)
+        self.values = values
+        self.state: Hashable | None = None
+        self.action: int | None = None
+        self.greedy = True
+        self._eligibility: dict[tuple[Hashable, int], float] = {}
+        self._current_step = 0.0
+        self._trace_step = 0.0
+        self._abs_error = 0.0
+        self._weight = 0.0
+        self.last_error = 0.0
+
+    # ------------------------------------------------------------------ hooks
+    def next_value(self, feedback: Feedback) -> float:
+        """The value the error bootstraps from: Q-style rules take the best value."""
+        return feedback.best_value
+
+    def td_error(self, reward: float, next_value: float, value: float) -> float:
+        """δ = r + γ·next_value − value (eq. 4)."""
+        return reward + self.gamma * next_value - value
+
+    def step_size(self, error: float) -> float:
+        """The learning rate applied to ``error``."""
+        return self.alpha
+
+    def trace_discount(self, greedy: bool) -> float:
+        """Factor applied to earlier pairs' traces when a new pair starts; 0 for one-step rules.
+
+        Args:
+            greedy: Whether the newly chosen action is greedy.
+        """
+        return 0.0
+
+    def trace_error(self, feedback: Feedback, next_value: float, error: float) -> float:
+        """The error applied to earlier eligible pairs; by default the same δ."""
+        return error
+
+    # -------------------------------------------------------------- protocol
+    def start(self, state: Hashable, action: int, greedy: bool = True) -> None:
+        """Make (state, action) the current pair; earlier traces fade by :meth:`trace_discount`."""
+        discount = self.trace_discount(greedy)
+        eligibility = self._eligibility
+        if discount == 0.0:
+            eligibility.clear()
+        else:
+            if self.state is not None:
+                key = (self.state, self.action)
+                if self.traces == "accumulating":
+                    eligibility[key] = eligibility.get(key, 0.0) + 1.0
+                else:
+                    eligibility[key] = 1.0
+            cutoff = self.trace_cutoff
+            self._eligibility = eligibility = {
+                key: faded for key, e in eligibility.items() if (faded := e * discount) >= cutoff
+            }
+            if self.traces == "replacing":
+                eligibility.pop((state, action), None)
+        self.state = state
+        self.action = action
+        self.greedy = greedy
+        self._current_step = 0.0
+        self._trace_step = 0.0
+        self._abs_error = 0.0
+        self._weight = 0.0
+
+    def receive(self, feedback: Feedback, weight: float = 1.0) -> float:
+        """Take one message for the current pair; it is applied by :meth:`learn`.
+
+        Args:
+            feedback: The message.
+            weight: Its influence weight (1 for temporal TD; influence_decay^(d−1) in RTD).
+
+        Returns:
+            The (unweighted) TD or RTD error δ of this message.
+        """
+        value = self.values.get(self.state, self.action)
+        next_value = self.next_value(feedback)
+        error = self.td_error(feedback.reward, next_value, value)
+        self._current_step += weight * self.step_size(error) * error
+        if self._eligibility:
+            trace_error = self.trace_error(feedback, next_value, error)
+            self._trace_step += weight * self.step_size(trace_error) * trace_error
+        self._abs_error += weight * abs(error)
+        self._weight += weight
+        return error
+
+    def learn(self) -> float:
+        """Apply the messages received since :meth:`start`.
+
+        Returns:
+            The influence-weighted mean |δ| of those messages (0 if there were none); also kept
+            as :attr:`last_error`.
+        """
+        if self._weight == 0.0:
+            self.last_error = 0.0
+            return 0.0
+        add = self.values.add
+        trace_step = self._trace_step
+        if trace_step != 0.0:
+            for (state, action), e in self._eligibility.items():
+                add(state, action, trace_step * e)
+        add(self.state, self.action, self._current_step)
+        self.last_error = self._abs_error / self._weight
+        self._current_step = self._trace_step = self._abs_error = self._weight = 0.0
+        return self.last_error
+
+    def end_episode(self) -> None:
+        """Forget the traces and the current pair: the next episode starts afresh."""
+        self._eligibility.clear()
+        self.state = None
+        self.action = None
+        self._current_step = self._trace_step = self._abs_error = self._weight = 0.0
+
+    # -------------------------------------------------------------- queries
+    def current_feedback(self, reward: float) -> Feedback:
+        """The message it sends upstream: ``reward`` and its values of the current pair."""
+        state = self.state
+        return Feedback(reward, self.values.get(state, self.action), self.values.best(state))
+
+    @property
+    def eligibility(self) -> dict[tuple[Hashable, int], float]:
+        """Traces of the earlier pairs (a copy), not counting the current pair's own mark."""
+        return dict(self._eligibility)
+
+    def __repr__(self) -> str:
+        return (
+            f"{type(self).__name__}(alpha={self.alpha}, gamma={self.gamma}, "
+            f"trace_decay={self.trace_decay}, traces={self.traces!r})"
+        )
+
+
+class QLearning(TDLearner):
+    """One-step Q-learning: bootstraps from the best next value."""
+
+    name = "q"
+
+
+class Sarsa(TDLearner):
+    """One-step SARSA: bootstraps from the value of the action actually chosen next."""
+
+    name = "sarsa"
+
+    def next_value(self, feedback: Feedback) -> float:  # noqa: D102
+        return feedback.chosen_value
+
+
+class SarsaLambda(Sarsa):
+    """SARSA(λ): SARSA with eligibility traces fading by γλ per step."""
+
+    name = "sarsa-lambda"
+
+    def trace_discount(self, greedy: bool) -> float:  # noqa: D102
+        return self.gamma * self.trace_decay
+
+
+class WatkinsQLambda(QLearning):
+    """Watkins-Q(λ): Q(λ) whose traces are cut when the next chosen action is exploratory."""
+
+    name = "watkins-q-lambda"
+
+    def trace_discount(self, greedy: bool) -> float:  # noqa: D102
+        return self.gamma * self.trace_decay if greedy else 0.0
+
+
+class PengQLambda(QLearning):
+    """Peng-Q(λ): never cuts traces; earlier pairs learn from the greedy state-value error.
+
+    The current pair gets the one-step Q-learning error r + γ·max Q(s′) − Q(s_t, a_t); earlier
+    pairs get r + γ·max Q(s′) − max Q(s_t, ·) (Peng & Williams 1996).
+    """
+
+    name = "peng-q-lambda"
+
+    def trace_discount(self, greedy: bool) -> float:  # noqa: D102
+        return self.gamma * self.trace_decay
+
+    def trace_error(self, feedback: Feedback, next_value: float, error: float) -> float:  # noqa: D102
+        return self.td_error(feedback.reward, next_value, self.values.best(self.state))
+
+
+RULES: dict[str, type[TDLearner]] = {
+    rule.name: rule for rule in (QLearning, Sarsa, SarsaLambda, WatkinsQLambda, PengQLambda)
+}
+
+
+def make_learner(rule: str, values: ActionValues, **parameters: float | str) -> TDLearner:
+    """Build a shipped rule by name (one of :data:`RULES`)."""
+    check_choice("rule", rule, RULES)
+    return RULES[rule](values, **parameters)

@@ -1,0 +1,192 @@
+"""Tabular action-value stores.
+
+Holds :class:`DenseQTable`, a numpy table for local agents with a small state space, and
+:class:`SparseQTable`, a table for joint learners whose memory grows only with the
+(state, action) pairs actually written: a dense joint table for k segments would need
+72^k · 3^k entries.
+
+Both answer the same questions (value of a pair, best value of a state, greedy action with
+random tie-breaking) so policies and TD rules work with either, and with the same values they
+pick the same actions from the same random numbers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable, Iterator
+from typing import Protocol
+
+import numpy as np
+
+from mesa_rtd._validation import check_int, check_real
+
+
+def _pick_tie(n_ties: int, rng: np.random.Generator) -> int:
+    """Index (ascending action order) of the tie to take; draws only if there is a choice."""
+    return int(rng.integers(n_ties)) if n_ties > 1 else 0
+
+
+class ActionValues(Protocol):
+    """What policies and learners need from an action-value store."""
+
+    n_actions: int
+
+    def get(self, state: Hashable, action: int) -> float:
+        """Q(state, action)."""
+
+    def add(self, state: Hashable, action: int, amount: float) -> None:
+        """Q(state, action) += amount."""
+
+    def best(self, state: Hashable) -> float:
+        """Max over actions of Q(state, ·)."""
+
+    def mean(self, state: Hashable) -> float:
+        """Mean over actions of Q(state, ·)."""
+
+    def is_greedy(self, state: Hashable, action: int) -> bool:
+        """Whether Q(state, action) equals the best value of the state."""
+
+    def greedy_action(self, state: Hashable, rng: np.random.Generator) -> int:
+        """A maximising action, ties broken uniformly at random with ``rng``."""
+
+    def row(self, state: Hashable) -> np.ndarray:
+        """All action values of ``state`` as a new float array."""
+
+
+class DenseQTable:
+    """Action values in a numpy array of shape ``(n_states, n_actions)``.
+
+    States are integers in ``[0, n_states)``.
+
+    Args:
+        n_states: Number of states.
+        n_actions: Number of actions.
+        initial_value: Value every entry starts with.
+
+    Attributes:
+        array: The table itself; reading it is free, writing it is the learner's business.
+    """
+
+    def __init__(self, n_states: int, n_actions: int, initial_value: float = 0.0) -> None:
+        self.n_states = check_int("n_states", n_states, low=1)
+        self.n_actions = check_int("n_actions", n_actions, low=1)
+        self.initial_value = check_real("initial_value", initial_value)
+        self.array = np.full((self.n_states, self.n_actions), self.initial_value, dtype=float)
+
+    def get(self, state: int, action: int) -> float:  # noqa: D102
+        return float(self.array[state, action])
+
+    def add(self, state: int, action: int, amount: float) -> None:  # noqa: D102
+        self.array[state, action] += amount
+
+    def best(self, state: int) -> float:  # noqa: D102
+        return max(self.array[state].tolist())
+
+    def mean(self, state: int) -> float:  # noqa: D102
+        row = self.array[state].tolist()
+        return sum(row) / len(row)
+
+    def is_greedy(self, state: int, action: int) -> bool:  # noqa: D102
+        row = self.array[state].tolist()
+        return row[action] == max(row)
+
+    def greedy_action(self, state: int, rng: np.random.Generator) -> int:  # noqa: D102
+        # Rows are a handful of actions: plain Python beats numpy's per-call overhead here.
+        row = self.array[state].tolist()
+        best = max(row)
+        ties = [a for a, v in enumerate(row) if v == best]
+        return ties[_pick_tie(len(ties), rng)]
+
+    def row(self, state: int) -> np.ndarray:  # noqa: D102
+        return self.array[state].copy()
+
+    def __len__(self) -> int:
+        return self.n_states
+
+
+class SparseQTable:
+    """Action values stored only for the (state, action) pairs that were written.
+
+    Unwritten pairs read as ``initial_value``. States may be any hashable (a tuple of the
+    agents' states for a joint learner). Reading never stores anything, so memory grows with
+    the pairs a learner actually updated, not with the size of the joint space.
+
+    Args:
+        n_actions: Number of actions (3^k for k joint agents of 3 actions each).
+        initial_value: Value of every pair never written.
+    """
+
+    def __init__(self, n_actions: int, initial_value: float = 0.0) -> None:
+        self.n_actions = check_int("n_actions", n_actions, low=1)
+        self.initial_value = check_real("initial_value", initial_value)
+        self._rows: dict[Hashable, dict[int, float]] = {}
+
+    def get(self, state: Hashable, action: int) -> float:  # noqa: D102
+        row = self._rows.get(state)
+        if row is None:
+            return self.initial_value
+        return row.get(action, self.initial_value)
+
+    def add(self, state: Hashable, action: int, amount: float) -> None:  # noqa: D102
+        row = self._rows.get(state)
+        if row is None:
+            row = self._rows[state] = {}
+        row[action] = row.get(action, self.initial_value) + amount
+
+    def best(self, state: Hashable) -> float:  # noqa: D102
+        row = self._rows.get(state)
+        if not row:
+            return self.initial_value
+        best = max(row.values())
+        if len(row) < self.n_actions and self.initial_value > best:
+            return self.initial_value
+        return best
+
+    def mean(self, state: Hashable) -> float:  # noqa: D102
+        row = self._rows.get(state)
+        if not row:
+            return self.initial_value
+        unwritten = self.n_actions - len(row)
+        return (sum(row.values()) + unwritten * self.initial_value) / self.n_actions
+
+    def is_greedy(self, state: Hashable, action: int) -> bool:  # noqa: D102
+        return self.get(state, action) == self.best(state)
+
+    def greedy_action(self, state: Hashable, rng: np.random.Generator) -> int:  # noqa: D102
+        row = self._rows.get(state)
+        if not row:
+            return _pick_tie(self.n_actions, rng)
+        best = self.best(state)
+        if len(row) == self.n_actions or best != self.initial_value:
+            ties = sorted(a for a, v in row.items() if v == best)
+            return ties[_pick_tie(len(ties), rng)]
+        # Every unwritten action ties at the initial value: the ties are all actions except the
+        # written ones below the best. Find the k-th of them in ascending order without listing
+        # all n_actions of them.
+        below = sorted(a for a, v in row.items() if v != best)
+        action = _pick_tie(self.n_actions - len(below), rng)
+        for excluded in below:
+            if excluded <= action:
+                action += 1
+            else:
+                break
+        return action
+
+    def row(self, state: Hashable) -> np.ndarray:  # noqa: D102
+        values = np.full(self.n_actions, self.initial_value, dtype=float)
+        for action, value in self._rows.get(state, {}).items():
+            values[action] = value
+        return values
+
+    def items(self) -> Iterator[tuple[Hashable, int, float]]:
+        """Every written (state, action, value)."""
+        for state, row in self._rows.items():
+            for action, value in row.items():
+                yield state, action, value
+
+    @property
+    def n_entries(self) -> int:
+        """Number of stored (state, action) pairs."""
+        return sum(len(row) for row in self._rows.values())
+
+    def __len__(self) -> int:
+        return len(self._rows)

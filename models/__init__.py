@@ -1,0 +1,1 @@
+"""Models built on mesa-rtd, each a folder in Mesa's example layout."""

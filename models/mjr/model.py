@@ -1,0 +1,511 @@
+"""The Multi-Joined Robot (§4.1 of the paper): an arm whose segments learn to reach a target.
+
+Holds :class:`MultiJointRobot`, :class:`EpisodeStats` and :data:`ALGORITHMS`.
+
+One ``step()`` is one time step of the arm: the segments act root→terminal, the terminal
+measures the tip, and feedback travels terminal→root. An episode (the paper's steps 1–7) ends on
+reaching the target (grand prix) or after ``max_episode_steps``; the arm then returns to its
+initial pose. Data are collected once per finished episode.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
+from typing import Any
+
+import mesa
+from mesa.experimental.continuous_space import ContinuousSpace
+
+from mesa_rtd import (
+    POLICIES,
+    DenseQTable,
+    InfluenceActivation,
+    InfluenceGraph,
+    JointAgent,
+    SparseQTable,
+    make_learner,
+)
+from mesa_rtd._validation import check_choice, check_int, check_real
+from mesa_rtd.influence import check_influence_decay, check_max_distance
+from mesa_rtd.policies import EpsilonGreedy, Softmax
+from mesa_rtd.td import RULES, TRACE_KINDS
+from models.mjr.agents import Segment
+from models.mjr.world import (
+    ROTATIONS,
+    STEP_DEGREES,
+    TURN,
+    GrandPrixReward,
+    LinkOrientation,
+    TargetGrid,
+    forward_kinematics,
+)
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    """How a named algorithm is wired.
+
+    Attributes:
+        rule: The TD rule of each learner (``None``: the model's ``joint_rule``).
+        family: ``"rtd"`` (feedback along the chain), ``"independent"`` (each segment alone,
+            global reward), ``"local-joint"`` (each alone, composite state, shared reward) or
+            ``"joint"`` (one learner for the whole arm).
+    """
+
+    rule: str | None
+    family: str
+
+
+#: The algorithm names the model accepts.
+ALGORITHMS: dict[str, Algorithm] = {
+    "rtd-q": Algorithm("q", "rtd"),
+    "rtd-sarsa": Algorithm("sarsa", "rtd"),
+    "rtd-sarsa-lambda": Algorithm("sarsa-lambda", "rtd"),
+    "rtd-watkins-q-lambda": Algorithm("watkins-q-lambda", "rtd"),
+    "rtd-peng-q-lambda": Algorithm("peng-q-lambda", "rtd"),
+    "jal": Algorithm(None, "joint"),
+    "local-joint": Algorithm(None, "local-joint"),
+    "independent-q": Algorithm("q", "independent"),
+}
+
+#: Heading of the root link: straight up.
+ROOT_HEADING = TURN // 4
+#: Bearing of the default target from the root's pivot, in degrees counter-clockwise from +x.
+DEFAULT_TARGET_BEARING = 45.0
+#: Fraction of the reach at which the default target lies.
+DEFAULT_TARGET_REACH = 0.7
+
+
+@dataclass
+class EpisodeStats:
+    """Running figures of one episode; readable at any step as ``model.episode``.
+
+    Attributes:
+        episode: 1-based index of the episode.
+        steps: Time steps taken so far.
+        success: Whether the tip reached the target.
+        deadlock: Whether it timed out with the tip stuck in place (see the model).
+        rtd_error_sum: Sum over steps of the mean |RTD error| over learning agents.
+        final_distance: Tip-to-target distance at the last step.
+        path_length: Length of the tip's path.
+        straight_distance: Distance from the tip's start to its end.
+        root_rotation: Total rotation made by the root segment, in degrees.
+    """
+
+    episode: int = 1
+    steps: int = 0
+    success: bool = False
+    deadlock: bool = False
+    rtd_error_sum: float = 0.0
+    final_distance: float = math.nan
+    path_length: float = 0.0
+    straight_distance: float = 0.0
+    root_rotation: float = 0.0
+
+    @property
+    def mean_rtd_error(self) -> float:
+        """Mean |RTD error| over the agents and steps of the episode (the paper's Fig. 8)."""
+        return self.rtd_error_sum / self.steps if self.steps else math.nan
+
+
+#: Model reporter column → :class:`EpisodeStats` attribute.
+EPISODE_COLUMNS = {
+    "Episode": "episode",
+    "Steps": "steps",
+    "Success": "success",
+    "Deadlock": "deadlock",
+    "MeanRTDError": "mean_rtd_error",
+    "FinalDistance": "final_distance",
+    "PathLength": "path_length",
+    "StraightDistance": "straight_distance",
+    "RootRotation": "root_rotation",
+}
+
+
+def _episode_value(model: MultiJointRobot, name: str) -> Any:
+    """Reporter: a figure of the last finished episode."""
+    return getattr(model.last_episode, name)
+
+
+class MultiJointRobot(mesa.Model):
+    """A multi-joint arm whose segments learn, by RTD or a baseline, to reach a target cell.
+
+    Geometry: ``n_segments`` links of ``segment_length``, the root link fixed and pointing up
+    from the centre of a square world of side ``2 (n_segments + 0.5) segment_length``; every
+    other segment turns about the joint where it starts. The reach is the distance from the
+    root's pivot (the end of the root link) to the straightened tip, ``(n_segments − 1)
+    segment_length``. The world is divided into ``grid_size`` × ``grid_size`` target cells.
+
+    Args:
+        n_segments: All segments, root R and terminal T included (≥ 2); n_segments − 1 of them
+            act, so the arm has n_segments − 1 degrees of freedom.
+        algorithm: One of :data:`ALGORITHMS`.
+        alpha: Learning rate, in (0, 1].
+        gamma: Discount, in [0, 1].
+        trace_decay: Eligibility discount λ, in [0, 1] (λ algorithms only).
+        influence_decay: Influence trace base, in [0, 1]: feedback from distance d weighs
+            influence_decay^(d−1) (RTD algorithms only).
+        epsilon: Exploration rate of ε-greedy, in [0, 1].
+        target: ``None`` for the default cell (about 0.7 of the reach, bearing 45°), a
+            ``(column, row)`` cell, or ``"random"`` for a new reachable cell each episode.
+        grid_size: Target cells per side of the world (≥ 2).
+        segment_length: Length of each segment (> 0).
+        max_episode_steps: Steps before an episode times out (the paper: 1000).
+        max_episodes: Episodes before learning stops.
+        rtd_error_limit: Learning also stops after an episode whose mean |RTD error| is below
+            this; ``None`` to run all ``max_episodes``.
+        rng: Seed or generator; every random draw of the run comes from ``model.rng``.
+        max_influence_distance: Farthest influence distance feedback travels (``None``: the
+            whole chain; 1: plain RTD of eq. 4–5).
+        joint_rule: TD rule of the ``jal`` and ``local-joint`` learners (a name in
+            :data:`~mesa_rtd.RULES`).
+        traces: ``"accumulating"`` or ``"replacing"`` eligibility traces.
+        policy: ``"epsilon-greedy"`` or ``"softmax"``.
+        temperature: Softmax temperature (> 0).
+        state_encoder: A segment's state (default :class:`~models.mjr.world.LinkOrientation`).
+        reward: The step reward (default :class:`~models.mjr.world.GrandPrixReward`).
+        deadlock_window: A timed-out episode is a deadlock if over its last this-many steps the
+            tip stayed within one cell size of where it was on average.
+        segment_reporters: Also collect each segment's mean |RTD error| per episode (agent
+            data; ``batch_run`` then gives one row per segment and episode).
+    """
+
+    def __init__(
+        self,
+        n_segments: int = 4,
+        algorithm: str = "rtd-sarsa-lambda",
+        alpha: float = 0.1,
+        gamma: float = 0.7,
+        trace_decay: float = 0.9,
+        influence_decay: float = 0.6,
+        epsilon: float = 0.1,
+        target: Sequence[int] | str | None = None,
+        grid_size: int = 20,
+        segment_length: float = 1.0,
+        max_episode_steps: int = 1000,
+        max_episodes: int = 500,
+        rtd_error_limit: float | None = None,
+        rng: Any = None,
+        *,
+        max_influence_distance: int | None = None,
+        joint_rule: str = "q",
+        traces: str = "accumulating",
+        policy: str = "epsilon-greedy",
+        temperature: float = 1.0,
+        state_encoder: Any = None,
+        reward: Any = None,
+        deadlock_window: int = 100,
+        segment_reporters: bool = False,
+    ) -> None:
+        # Every argument is checked before anything is built.
+        self.n_segments = check_int("n_segments", n_segments, low=2)
+        self.algorithm = check_choice("algorithm", algorithm, ALGORITHMS)
+        self.alpha = check_real("alpha", alpha, low=0.0, high=1.0, low_open=True)
+        self.gamma = check_real("gamma", gamma, low=0.0, high=1.0)
+        self.trace_decay = check_real("trace_decay", trace_decay, low=0.0, high=1.0)
+        self.influence_decay = check_influence_decay(influence_decay)
+        self.epsilon = check_real("epsilon", epsilon, low=0.0, high=1.0)
+        self.grid_size = check_int("grid_size", grid_size, low=2)
+        self.segment_length = check_real("segment_length", segment_length, low=0.0, low_open=True)
+        self.max_episode_steps = check_int("max_episode_steps", max_episode_steps, low=1)
+        self.max_episodes = check_int("max_episodes", max_episodes, low=1)
+        self.rtd_error_limit = (
+            None
+            if rtd_error_limit is None
+            else check_real("rtd_error_limit", rtd_error_limit, low=0.0)
+        )
+        self.max_influence_distance = check_max_distance(max_influence_distance)
+        self.joint_rule = check_choice("joint_rule", joint_rule, RULES)
+        self.traces = check_choice("traces", traces, TRACE_KINDS)
+        self.policy_name = check_choice("policy", policy, POLICIES)
+        self.temperature = check_real("temperature", temperature, low=0.0, low_open=True)
+        self.deadlock_window = check_int("deadlock_window", deadlock_window, low=1)
+        self.state_encoder = LinkOrientation() if state_encoder is None else state_encoder
+        self.reward_function = GrandPrixReward() if reward is None else reward
+        if not callable(self.state_encoder) or not hasattr(self.state_encoder, "n_states"):
+            raise TypeError("state_encoder must be callable as (model, index) and have n_states")
+        if not callable(self.reward_function):
+            raise TypeError("reward must be callable as (previous_distance, distance, reached)")
+
+        self.reach = (self.n_segments - 1) * self.segment_length
+        self.world_size = 2 * (self.n_segments + 0.5) * self.segment_length
+        self.grid = TargetGrid(self.world_size, self.grid_size)
+        self.base = (self.world_size / 2, self.world_size / 2)
+        self._initial_headings = [ROOT_HEADING] * self.n_segments
+        self.pivot = forward_kinematics(self.base, self._initial_headings[:1], self.segment_length)[
+            1
+        ]
+        self.random_target = target == "random"
+        fixed_target = None if self.random_target else self._check_target(target)
+
+        super().__init__(rng=rng)
+
+        self.space = ContinuousSpace(
+            [[0.0, self.world_size], [0.0, self.world_size]],
+            torus=False,
+            random=self.random,
+            n_agents=self.n_segments,
+        )
+        self.headings: list[int] = list(self._initial_headings)
+        self.segments: list[Segment] = []
+        self._build_learners()
+        self.tip_trail: deque[tuple[float, float]] = deque(maxlen=max(self.deadlock_window, 50))
+        self.target = fixed_target if fixed_target is not None else self._draw_target()
+        self._start_episode(first=True)
+
+        reporters = {
+            column: [_episode_value, [self, name]] for column, name in EPISODE_COLUMNS.items()
+        }
+        agent_reporters = {"RTDError": "rtd_error"} if segment_reporters else None
+        self.datacollector = mesa.DataCollector(
+            model_reporters=reporters, agent_reporters=agent_reporters
+        )
+
+    # ----------------------------------------------------------------- build
+    def _check_target(self, target: Any) -> tuple[int, int]:
+        if target is None:
+            ratio = DEFAULT_TARGET_REACH if self.n_segments > 2 else 1.0
+            bearing = math.radians(DEFAULT_TARGET_BEARING)
+            point = (
+                self.pivot[0] + ratio * self.reach * math.cos(bearing),
+                self.pivot[1] + ratio * self.reach * math.sin(bearing),
+            )
+            return self.grid.cell_of(*point)
+        if isinstance(target, str):
+            raise ValueError(
+                f"target must be None, 'random' or a (column, row) cell; got {target!r}"
+            )
+        try:
+            column, row = target
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"target must be None, 'random' or a (column, row) cell; got {target!r}"
+            ) from None
+        cell = (check_int("target column", column), check_int("target row", row))
+        if not self.grid.contains(cell):
+            raise ValueError(
+                f"target {cell} is outside the grid: columns and rows must be in "
+                f"[0, {self.grid_size - 1}]"
+            )
+        if not self._reachable(cell):
+            raise ValueError(
+                f"target {cell} is beyond the arm's reach: no pose of the "
+                f"{self.n_segments}-segment arm puts its tip in that cell"
+            )
+        return cell
+
+    def _reachable(self, cell: tuple[int, int]) -> bool:
+        near, _far = self.grid.distance_range(cell, self.pivot)
+        if near > self.reach:
+            return False
+        degrees_of_freedom = self.n_segments - 1
+        if degrees_of_freedom > 2:
+            # 72^k poses cover the disc of radius `reach` far more finely than a cell.
+            return True
+        # One or two joints reach only a circle or a lattice of points: check every pose.
+        headings = [self._initial_headings[0]] * self.n_segments
+        for first in range(TURN):
+            for second in range(TURN if degrees_of_freedom == 2 else 1):
+                headings[1] = (ROOT_HEADING + first) % TURN
+                if degrees_of_freedom == 2:
+                    headings[2] = (headings[1] + second) % TURN
+                tip = forward_kinematics(self.base, headings, self.segment_length)[-1]
+                if self.grid.cell_of(*tip) == cell:
+                    return True
+        return False
+
+    def _draw_target(self) -> tuple[int, int]:
+        """A random reachable cell: the tip's cell in a random pose, not the start cell."""
+        start = self.grid.cell_of(*self._initial_tip())
+        for _ in range(1000):
+            headings = [ROOT_HEADING]
+            for turn in self.rng.integers(TURN, size=self.n_segments - 1).tolist():
+                headings.append((headings[-1] + turn) % TURN)
+            cell = self.grid.cell_of(
+                *forward_kinematics(self.base, headings, self.segment_length)[-1]
+            )
+            if cell != start:
+                return cell
+        raise RuntimeError("could not draw a random target away from the start cell")
+
+    def _initial_tip(self) -> tuple[float, float]:
+        return forward_kinematics(self.base, self._initial_headings, self.segment_length)[-1]
+
+    def _build_learners(self) -> None:
+        spec = ALGORITHMS[self.algorithm]
+        rule = spec.rule or self.joint_rule
+        policy = (
+            Softmax(self.temperature)
+            if self.policy_name == "softmax"
+            else EpsilonGreedy(self.epsilon)
+        )
+        learner_parameters = {
+            "alpha": self.alpha,
+            "gamma": self.gamma,
+            "trace_decay": self.trace_decay,
+            "traces": self.traces,
+        }
+        n_actions = len(ROTATIONS)
+        acting = self.n_segments - 1
+        for index in range(self.n_segments):
+            learner = None
+            if spec.family != "joint" and index < acting:
+                values = DenseQTable(self.state_encoder.n_states, n_actions)
+                learner = make_learner(rule, values, **learner_parameters)
+            self.segments.append(
+                Segment(
+                    self,
+                    index,
+                    learner=learner,
+                    policy=policy if learner else None,
+                    influence_decay=self.influence_decay,
+                )
+            )
+        self.joint_agent: JointAgent | None = None
+        if spec.family == "joint":
+            values = SparseQTable(n_actions**acting)
+            self.joint_agent = JointAgent(
+                self,
+                self.segments[:acting],
+                n_actions,
+                learner=make_learner(rule, values, **learner_parameters),
+                policy=policy,
+            )
+            graph = InfluenceGraph([], nodes=[self.joint_agent])
+            self.activation = InfluenceActivation(graph, max_distance=0)
+        else:
+            graph = InfluenceGraph.chain(self.segments)
+            self.activation = InfluenceActivation(
+                graph,
+                max_distance=0 if spec.family != "rtd" else self.max_influence_distance,
+                simultaneous=spec.family == "local-joint",
+                split_reward=spec.family == "local-joint",
+            )
+
+    # -------------------------------------------------------------- geometry
+    def rotate(self, index: int, steps: int) -> None:
+        """Segment ``index`` turns every following segment by ``steps`` × 5°.
+
+        The root (index 0) turns S1…T; the terminal turns nothing, so ``index`` must be below
+        ``n_segments − 1``.
+        """
+        if steps:
+            headings = self.headings
+            for k in range(index + 1, self.n_segments):
+                headings[k] = (headings[k] + steps) % TURN
+            if index == 0:
+                self.episode.root_rotation += abs(steps) * STEP_DEGREES
+
+    @property
+    def joint_positions(self) -> list[tuple[float, float]]:
+        """Start of every segment and the tip, for the current pose."""
+        return forward_kinematics(self.base, self.headings, self.segment_length)
+
+    @property
+    def joint_angles(self) -> list[int]:
+        """Rotation of each acting segment (relative to the link before), in 5° steps."""
+        h = self.headings
+        return [(h[i + 1] - h[i]) % TURN for i in range(self.n_segments - 1)]
+
+    def _update_pose(self) -> tuple[float, float]:
+        points = forward_kinematics(self.base, self.headings, self.segment_length)
+        # One bulk write: assigning each agent's position bounds-checks every one, and these
+        # joints are inside the world by construction.
+        self.space.agent_positions[:] = points[:-1]
+        self.tip = points[-1]
+        return self.tip
+
+    def distance_to_target(self, point: tuple[float, float] | None = None) -> float:
+        """Distance from ``point`` (default: the tip) to the target cell's centre."""
+        x, y = self.tip if point is None else point
+        cx, cy = self.grid.center(self.target)
+        return math.hypot(x - cx, y - cy)
+
+    def reached(self) -> bool:
+        """Whether the tip is in the target cell."""
+        return self.grid.cell_of(*self.tip) == self.target
+
+    def observe(self, index: int) -> int:
+        """State of segment ``index`` from the state encoder."""
+        return self.state_encoder(self, index)
+
+    # -------------------------------------------------------------- episodes
+    def _start_episode(self, first: bool = False) -> None:
+        self.headings[:] = self._initial_headings
+        self._update_pose()
+        if self.random_target and not first:
+            self.target = self._draw_target()
+        number = 1 if first else self.episode.episode + 1
+        self.episode = EpisodeStats(episode=number)
+        self.episode.final_distance = self.distance_to_target()
+        self._episode_start_tip = self.tip
+        self.tip_trail.clear()
+        self.tip_trail.append(self.tip)
+        for segment in self.segments:
+            segment.reset_episode_error()
+        if self.joint_agent is not None:
+            self.joint_agent.reset_episode_error()
+
+    def _is_deadlock(self) -> bool:
+        trail = list(self.tip_trail)[-self.deadlock_window :]
+        mean_x = sum(p[0] for p in trail) / len(trail)
+        mean_y = sum(p[1] for p in trail) / len(trail)
+        spread = max(math.hypot(x - mean_x, y - mean_y) for x, y in trail)
+        return spread < self.grid.cell_size
+
+    def _finish_episode(self, reached: bool) -> None:
+        stats = self.episode
+        stats.success = reached
+        stats.deadlock = not reached and self._is_deadlock()
+        start = self._episode_start_tip
+        stats.straight_distance = math.hypot(self.tip[0] - start[0], self.tip[1] - start[1])
+        self.last_episode = stats
+        self.datacollector.collect(self)
+        self.activation.end_episode()
+        if stats.episode >= self.max_episodes or (
+            self.rtd_error_limit is not None and stats.mean_rtd_error < self.rtd_error_limit
+        ):
+            self.running = False
+        self._start_episode()
+
+    def step(self) -> None:
+        """One time step: act root→terminal, measure, feed back terminal→root."""
+        if not self.running:
+            return
+        stats = self.episode
+        previous_tip = self.tip
+        previous_distance = stats.final_distance
+        self.activation.act()
+        tip = self._update_pose()
+        distance = self.distance_to_target()
+        reached = self.reached()
+        reward = self.reward_function(previous_distance, distance, reached)
+        stats.rtd_error_sum += self.activation.feed_back(reward, terminal=reached)
+        stats.steps += 1
+        stats.final_distance = distance
+        stats.path_length += math.hypot(tip[0] - previous_tip[0], tip[1] - previous_tip[1])
+        self.tip_trail.append(tip)
+        if reached or stats.steps >= self.max_episode_steps:
+            self._finish_episode(reached)
+
+    def run_episodes(self, n: int) -> None:
+        """Run ``n`` more episodes (or until learning stops)."""
+        target = self.episode.episode + n
+        while self.running and self.episode.episode < target:
+            self.step()
+
+    @property
+    def learners(self) -> list:
+        """The learning agents, root first."""
+        return list(self.activation.acting_order())
+
+
+def episode_columns() -> list[str]:
+    """The model reporter columns, in order."""
+    return list(EPISODE_COLUMNS)
+
+
+assert set(EPISODE_COLUMNS.values()) <= {f.name for f in fields(EpisodeStats)} | {"mean_rtd_error"}
