@@ -27,14 +27,13 @@ the next state. In RTD the messages come from the agents this one acted on.
 from __future__ import annotations
 
 from collections.abc import Hashable
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from mesa_rtd._validation import check_choice, check_real
 from mesa_rtd.values import ActionValues
 
 
-@dataclass(frozen=True, slots=True)
-class Feedback:
+class Feedback(NamedTuple):
     """A message a learner learns from.
 
     In RTD (eq. 4) agent B sends it to agent A that acted on it: the reward r and B's values
@@ -102,7 +101,8 @@ class TDLearner:
         self.state: Hashable | None = None
         self.action: int | None = None
         self.greedy = True
-        self._eligibility: dict[tuple[Hashable, int], float] = {}
+        self._traces = values.new_traces()
+        self._value: float | None = None
         self._current_step = 0.0
         self._trace_step = 0.0
         self._abs_error = 0.0
@@ -138,25 +138,19 @@ class TDLearner:
     def start(self, state: Hashable, action: int, greedy: bool = True) -> None:
         """Make (state, action) the current pair; earlier traces fade by :meth:`trace_discount`."""
         discount = self.trace_discount(greedy)
-        eligibility = self._eligibility
+        traces = self._traces
         if discount == 0.0:
-            eligibility.clear()
+            traces.clear()
         else:
             if self.state is not None:
-                key = (self.state, self.action)
-                if self.traces == "accumulating":
-                    eligibility[key] = eligibility.get(key, 0.0) + 1.0
-                else:
-                    eligibility[key] = 1.0
-            cutoff = self.trace_cutoff
-            self._eligibility = eligibility = {
-                key: faded for key, e in eligibility.items() if (faded := e * discount) >= cutoff
-            }
+                traces.mark(self.state, self.action, self.traces == "replacing")
+            traces.fade(discount, self.trace_cutoff)
             if self.traces == "replacing":
-                eligibility.pop((state, action), None)
+                traces.discard(state, action)
         self.state = state
         self.action = action
         self.greedy = greedy
+        self._value = None
         self._current_step = 0.0
         self._trace_step = 0.0
         self._abs_error = 0.0
@@ -172,13 +166,19 @@ class TDLearner:
         Returns:
             The (unweighted) TD or RTD error δ of this message.
         """
-        value = self.values.get(self.state, self.action)
+        value = self._value
+        if value is None:
+            # Every message of a step is measured against Q(s_t, a_t) as it was before learn().
+            value = self._value = self.values.get(self.state, self.action)
         next_value = self.next_value(feedback)
         error = self.td_error(feedback.reward, next_value, value)
-        self._current_step += weight * self.step_size(error) * error
-        if self._eligibility:
+        step = weight * self.step_size(error) * error
+        self._current_step += step
+        if self._traces:
             trace_error = self.trace_error(feedback, next_value, error)
-            self._trace_step += weight * self.step_size(trace_error) * trace_error
+            if trace_error is not error:
+                step = weight * self.step_size(trace_error) * trace_error
+            self._trace_step += step
         self._abs_error += weight * abs(error)
         self._weight += weight
         return error
@@ -193,19 +193,17 @@ class TDLearner:
         if self._weight == 0.0:
             self.last_error = 0.0
             return 0.0
-        add = self.values.add
-        trace_step = self._trace_step
-        if trace_step != 0.0:
-            for (state, action), e in self._eligibility.items():
-                add(state, action, trace_step * e)
-        add(self.state, self.action, self._current_step)
+        if self._trace_step != 0.0:
+            self._traces.apply(self.values, self._trace_step)
+        self.values.add(self.state, self.action, self._current_step)
         self.last_error = self._abs_error / self._weight
+        self._value = None
         self._current_step = self._trace_step = self._abs_error = self._weight = 0.0
         return self.last_error
 
     def end_episode(self) -> None:
         """Forget the traces and the current pair: the next episode starts afresh."""
-        self._eligibility.clear()
+        self._traces.clear()
         self.state = None
         self.action = None
         self._current_step = self._trace_step = self._abs_error = self._weight = 0.0
@@ -219,7 +217,7 @@ class TDLearner:
     @property
     def eligibility(self) -> dict[tuple[Hashable, int], float]:
         """Traces of the earlier pairs (a copy), not counting the current pair's own mark."""
-        return dict(self._eligibility)
+        return self._traces.as_dict()
 
     def __repr__(self) -> str:
         return (

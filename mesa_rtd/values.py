@@ -51,6 +51,9 @@ class ActionValues(Protocol):
     def row(self, state: Hashable) -> np.ndarray:
         """All action values of ``state`` as a new float array."""
 
+    def new_traces(self) -> Traces:
+        """An empty eligibility-trace store shaped for this table."""
+
 
 class DenseQTable:
     """Action values in a numpy array of shape ``(n_states, n_actions)``.
@@ -98,6 +101,9 @@ class DenseQTable:
 
     def row(self, state: int) -> np.ndarray:  # noqa: D102
         return self.array[state].copy()
+
+    def new_traces(self) -> DenseTraces:  # noqa: D102
+        return DenseTraces(self.array.shape)
 
     def __len__(self) -> int:
         return self.n_states
@@ -177,6 +183,9 @@ class SparseQTable:
             values[action] = value
         return values
 
+    def new_traces(self) -> SparseTraces:  # noqa: D102
+        return SparseTraces()
+
     def items(self) -> Iterator[tuple[Hashable, int, float]]:
         """Every written (state, action, value)."""
         for state, row in self._rows.items():
@@ -190,3 +199,105 @@ class SparseQTable:
 
     def __len__(self) -> int:
         return len(self._rows)
+
+
+class Traces(Protocol):
+    """Eligibility traces e(s, a) of the pairs a learner visited before the current one."""
+
+    def mark(self, state: Hashable, action: int, replacing: bool) -> None:
+        """Add a finished pair's visit: e += 1 (accumulating) or e = 1 (replacing)."""
+
+    def fade(self, discount: float, cutoff: float) -> None:
+        """Multiply every trace by ``discount``; a store may drop those below ``cutoff``."""
+
+    def discard(self, state: Hashable, action: int) -> None:
+        """e(state, action) = 0."""
+
+    def apply(self, values: ActionValues, step: float) -> None:
+        """Q(s, a) += step · e(s, a) for every pair."""
+
+    def clear(self) -> None:
+        """Every trace becomes 0."""
+
+    def as_dict(self) -> dict[tuple[Hashable, int], float]:
+        """The non-zero traces."""
+
+    def __bool__(self) -> bool:
+        """Whether any trace is non-zero."""
+
+
+class DenseTraces:
+    """Traces in an array the shape of a :class:`DenseQTable`.
+
+    A step costs a few array operations however long the traces are. These traces are exact:
+    nothing is cut off, since dropping small ones would save no work here.
+    """
+
+    def __init__(self, shape: tuple[int, int]) -> None:
+        self.array = np.zeros(shape, dtype=float)
+        self._any = False
+
+    def mark(self, state: int, action: int, replacing: bool) -> None:  # noqa: D102
+        if replacing:
+            self.array[state, action] = 1.0
+        else:
+            self.array[state, action] += 1.0
+        self._any = True
+
+    def fade(self, discount: float, cutoff: float) -> None:  # noqa: D102
+        if self._any:
+            self.array *= discount
+
+    def discard(self, state: int, action: int) -> None:  # noqa: D102
+        self.array[state, action] = 0.0
+
+    def apply(self, values: DenseQTable, step: float) -> None:  # noqa: D102
+        values.array += step * self.array
+
+    def clear(self) -> None:  # noqa: D102
+        if self._any:
+            self.array[:] = 0.0
+            self._any = False
+
+    def as_dict(self) -> dict[tuple[int, int], float]:  # noqa: D102
+        states, actions = np.nonzero(self.array)
+        return {
+            (s, a): float(self.array[s, a])
+            for s, a in zip(states.tolist(), actions.tolist(), strict=True)
+        }
+
+    def __bool__(self) -> bool:
+        return self._any
+
+
+class SparseTraces:
+    """Traces in a dict of the pairs that have one: the only choice for a joint table."""
+
+    def __init__(self) -> None:
+        self._traces: dict[tuple[Hashable, int], float] = {}
+
+    def mark(self, state: Hashable, action: int, replacing: bool) -> None:  # noqa: D102
+        key = (state, action)
+        self._traces[key] = 1.0 if replacing else self._traces.get(key, 0.0) + 1.0
+
+    def fade(self, discount: float, cutoff: float) -> None:  # noqa: D102
+        self._traces = {
+            key: faded for key, e in self._traces.items() if (faded := e * discount) >= cutoff
+        }
+
+    def discard(self, state: Hashable, action: int) -> None:  # noqa: D102
+        self._traces.pop((state, action), None)
+
+    def apply(self, values: ActionValues, step: float) -> None:  # noqa: D102
+        add = values.add
+        for (state, action), e in self._traces.items():
+            add(state, action, step * e)
+
+    def clear(self) -> None:  # noqa: D102
+        self._traces.clear()
+
+    def as_dict(self) -> dict[tuple[Hashable, int], float]:  # noqa: D102
+        return dict(self._traces)
+
+    def __bool__(self) -> bool:
+        return bool(self._traces)

@@ -1,0 +1,69 @@
+"""Bad model input is refused up front with a message naming the parameter."""
+
+import pytest
+
+from models.mjr import ALGORITHMS, MultiJointRobot
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"n_segments": 1}, ValueError, "n_segments"),
+        ({"n_segments": 0}, ValueError, "n_segments"),
+        ({"n_segments": 4.5}, TypeError, "n_segments"),
+        ({"n_segments": "4"}, TypeError, "n_segments"),
+        ({"n_segments": True}, TypeError, "n_segments"),
+        ({"algorithm": "rtd-magic"}, ValueError, "rtd-sarsa-lambda"),
+        ({"alpha": 0.0}, ValueError, "alpha"),
+        ({"alpha": 1.5}, ValueError, "alpha"),
+        ({"gamma": -0.1}, ValueError, "gamma"),
+        ({"trace_decay": 2}, ValueError, "trace_decay"),
+        ({"influence_decay": 1.2}, ValueError, "influence_decay"),
+        ({"epsilon": float("nan")}, ValueError, "epsilon"),
+        ({"target": (99, 3)}, ValueError, "outside the grid"),
+        ({"target": (-1, 3)}, ValueError, "outside the grid"),
+        ({"target": (0, 0)}, ValueError, "beyond the arm's reach"),
+        ({"target": "north"}, ValueError, "target"),
+        ({"target": (1.5, 2)}, TypeError, "target column"),
+        ({"grid_size": 1}, ValueError, "grid_size"),
+        ({"segment_length": 0}, ValueError, "segment_length"),
+        ({"max_episode_steps": 0}, ValueError, "max_episode_steps"),
+        ({"max_episodes": 0}, ValueError, "max_episodes"),
+        ({"rtd_error_limit": -1}, ValueError, "rtd_error_limit"),
+        ({"max_influence_distance": -1}, ValueError, "max_distance"),
+        ({"joint_rule": "td"}, ValueError, "joint_rule"),
+        ({"policy": "greedy"}, ValueError, "policy"),
+        ({"temperature": 0}, ValueError, "temperature"),
+    ],
+)
+def test_bad_input_raises_naming_the_parameter(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        MultiJointRobot(**kwargs)
+
+
+def test_unknown_algorithm_lists_every_valid_name():
+    with pytest.raises(ValueError) as info:
+        MultiJointRobot(algorithm="sarsa")
+    for name in ALGORITHMS:
+        assert repr(name) in str(info.value)
+
+
+def test_a_two_segment_arm_reaches_only_its_circle():
+    arm = MultiJointRobot(n_segments=2, rng=0)
+    assert arm.reach == 1.0
+    # the default target of a one-joint arm lies on the circle it can reach
+    MultiJointRobot(n_segments=2, rng=0, target=arm.target)
+    with pytest.raises(ValueError, match="reach"):
+        MultiJointRobot(n_segments=2, rng=0, target=arm.grid.cell_of(*arm.pivot))
+
+
+def test_random_target_is_reachable_and_changes():
+    arm = MultiJointRobot(
+        n_segments=4, rng=5, target="random", max_episodes=6, max_episode_steps=50
+    )
+    targets = set()
+    while arm.running:
+        targets.add(arm.target)
+        arm._check_target(arm.target)  # every drawn target passes the reachability check
+        arm.step()
+    assert len(targets) > 1
