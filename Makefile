@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 compare: $(STAMP)
-	$(BIN)/python -m models.mjr.train
+	$(BIN)/mesa-rtd compare
 
 test: $(STAMP)
 	$(BIN)/python -m pytest $(PYTEST_FLAGS)

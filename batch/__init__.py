@@ -1,0 +1,1 @@
+"""Sweeps, statistics, figures and the ``mesa-rtd`` command for the Multi-Joined Robot."""

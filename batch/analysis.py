@@ -1,0 +1,333 @@
+"""Per-run measures, summary tables with confidence intervals, and tests of the paper's claims.
+
+Holds :func:`per_run`, :func:`summary` and :func:`claims`. The definitions, used the same way
+in the tables, the figures and REPRODUCTION.md:
+
+* **final window**: the last ``min(50, episodes)`` episodes of a run.
+* **success rate**: share of the final window's episodes that reached the target.
+* **converged at episode e**: the first e such that the ``window`` (20) episodes from e on all
+  together succeed in ≥ 95% and take on average ≤ 10% of ``max_episode_steps``; a run with no
+  such e did not converge, and its episodes-to-convergence is censored at ``episodes + 1``.
+* **deadlocked run** (the paper's "can't synchronize at all"): a run that did not converge and
+  whose final window is at least half deadlocked episodes (timed out with the tip stuck).
+* **straightness**: tip path length / straight-line distance from start to end of a successful
+  episode (1 is a straight line), and **root rotation**: the root's total turning, both over the
+  final window's successful episodes.
+
+Means come with 95% t-intervals over runs (seeds); shares of runs with Wilson intervals.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+GROUP = ["algorithm", "n_segments"]
+CONVERGENCE_SUCCESS = 0.95
+CONVERGENCE_STEPS = 0.10
+
+
+def final_window(episodes: int) -> int:
+    """Episodes in the final window of a run of ``episodes`` episodes."""
+    return min(50, episodes)
+
+
+def convergence_episode(
+    success: np.ndarray, steps: np.ndarray, max_episode_steps: int, window: int = 20
+) -> int | None:
+    """First episode (1-based) from which ``window`` episodes meet the convergence criterion."""
+    n = len(success)
+    if n < window:
+        return None
+    kernel = np.ones(window)
+    success_share = np.convolve(success.astype(float), kernel, "valid") / window
+    mean_steps = np.convolve(steps.astype(float), kernel, "valid") / window
+    ok = (success_share >= CONVERGENCE_SUCCESS) & (
+        mean_steps <= CONVERGENCE_STEPS * max_episode_steps
+    )
+    hits = np.flatnonzero(ok)
+    return int(hits[0]) + 1 if hits.size else None
+
+
+def per_run(frame: pd.DataFrame, *, max_episode_steps: int = 1000) -> pd.DataFrame:
+    """One row per run with the measures defined in this module's docstring.
+
+    Args:
+        frame: A sweep's rows (one per run × episode).
+        max_episode_steps: Episode length, unless the frame has a ``max_episode_steps`` column.
+    """
+    rows = []
+    parameter_columns = [c for c in frame.columns if c[:1].islower()]
+    for _, run in frame.groupby("run", sort=True):
+        run = run.sort_values("Episode")
+        episodes = len(run)
+        tail = run.tail(final_window(episodes))
+        success = run["Success"].to_numpy()
+        limit = (
+            int(run["max_episode_steps"].iloc[0])
+            if "max_episode_steps" in run
+            else max_episode_steps
+        )
+        converged_at = convergence_episode(success, run["Steps"].to_numpy(), limit)
+        won = tail[tail["Success"]]
+        straight = won["PathLength"] / won["StraightDistance"].where(won["StraightDistance"] > 0)
+        row = {c: run[c].iloc[0] for c in parameter_columns}
+        final_deadlocks = float(tail["Deadlock"].mean())
+        row.update(
+            episodes=episodes,
+            success_rate=float(tail["Success"].mean()),
+            final_steps=float(tail["Steps"].mean()),
+            total_steps=int(run["Steps"].sum()),
+            converged=converged_at is not None,
+            convergence_episode=converged_at if converged_at is not None else episodes + 1,
+            deadlock_rate=float(run["Deadlock"].mean()),
+            deadlocked=converged_at is None and final_deadlocks >= 0.5,
+            final_rtd_error=float(tail["MeanRTDError"].mean()),
+            straightness=float(straight.mean()) if len(won) else math.nan,
+            root_rotation=float(won["RootRotation"].mean()) if len(won) else math.nan,
+        )
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def mean_ci(
+    values: Sequence[float], low: float = -math.inf, high: float = math.inf
+) -> tuple[float, float, float]:
+    """Mean and 95% t-interval, clipped to the measure's range [low, high].
+
+    The interval collapses to the mean for a single value.
+    """
+    values = np.asarray([v for v in values if not math.isnan(v)], dtype=float)
+    if values.size == 0:
+        return (math.nan, math.nan, math.nan)
+    mean = float(values.mean())
+    if values.size == 1:
+        return (mean, mean, mean)
+    half = float(stats.t.ppf(0.975, values.size - 1) * values.std(ddof=1) / math.sqrt(values.size))
+    return (mean, max(low, mean - half), min(high, mean + half))
+
+
+def wilson(successes: int, n: int) -> tuple[float, float, float]:
+    """Share and 95% Wilson interval of ``successes`` out of ``n``."""
+    if n == 0:
+        return (math.nan, math.nan, math.nan)
+    z = 1.959963984540054
+    p = successes / n
+    center = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (p, max(0.0, center - half), min(1.0, center + half))
+
+
+def _fmt(estimate: tuple[float, float, float], digits: int = 2) -> str:
+    mean, low, high = estimate
+    if math.isnan(mean):
+        return "–"
+    return f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def summary(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per algorithm × n_segments: the headline measures with 95% intervals (as text)."""
+    rows = []
+    for (algorithm, n), group in runs.groupby(GROUP, sort=True):
+        converged = group[group["converged"]]
+        rows.append(
+            {
+                "algorithm": algorithm,
+                "n_segments": n,
+                "runs": len(group),
+                "success rate": _fmt(mean_ci(group["success_rate"], 0.0, 1.0)),
+                "converged": _fmt(wilson(int(group["converged"].sum()), len(group))),
+                "episodes to convergence (median of converged)": (
+                    f"{converged['convergence_episode'].median():.0f}" if len(converged) else "–"
+                ),
+                "final steps/episode": _fmt(mean_ci(group["final_steps"], 0.0), 0),
+                "deadlock rate (episodes)": _fmt(mean_ci(group["deadlock_rate"], 0.0, 1.0), 3),
+                "final mean RTD error": _fmt(mean_ci(group["final_rtd_error"], 0.0), 3),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+@dataclass
+class Claim:
+    """One claim of the paper with what was measured and the verdict."""
+
+    key: str
+    statement: str
+    verdict: str
+    evidence: str
+
+
+RTD_VARIANTS = (
+    "rtd-q",
+    "rtd-sarsa",
+    "rtd-sarsa-lambda",
+    "rtd-watkins-q-lambda",
+    "rtd-peng-q-lambda",
+)
+LAMBDA_VARIANTS = ("rtd-sarsa-lambda", "rtd-watkins-q-lambda", "rtd-peng-q-lambda")
+
+
+def _one_sided_less(a: Sequence[float], b: Sequence[float]) -> float:
+    """Mann–Whitney p-value for "a tends to be smaller than b" (1 if either is empty or all tie)."""
+    a, b = list(a), list(b)
+    if not a or not b:
+        return math.nan
+    p = float(stats.mannwhitneyu(a, b, alternative="less").pvalue)
+    return 1.0 if math.isnan(p) else p
+
+
+def claim_faster_than_jal(runs: pd.DataFrame) -> Claim:
+    """(a) RTD converges much faster than JAL."""
+    statement = "RTD converges much faster than Joint-RL (JAL)."
+    rtd = [a for a in RTD_VARIANTS if a in set(runs["algorithm"])]
+    if "jal" not in set(runs["algorithm"]) or not rtd:
+        return Claim("a", statement, "not tested", "The sweep lacks JAL or every RTD variant.")
+    lines, held, tested = [], 0, 0
+    for n, group in runs.groupby("n_segments"):
+        jal = group.loc[group["algorithm"] == "jal", "convergence_episode"]
+        for algorithm in rtd:
+            mine = group.loc[group["algorithm"] == algorithm, "convergence_episode"]
+            if mine.empty or jal.empty:
+                continue
+            tested += 1
+            p = _one_sided_less(mine, jal)
+            ratio = mine.median() / jal.median()
+            much = p < 0.05 and ratio <= 0.5
+            held += much
+            lines.append(
+                f"n={n} {algorithm}: median episodes to convergence {mine.median():.0f} vs JAL "
+                f"{jal.median():.0f} (ratio {ratio:.2f}, one-sided Mann–Whitney p={p:.3g})"
+                f"{' ✔' if much else ''}"
+            )
+    verdict = _verdict(held, tested)
+    rule = (
+        "Holds for a pair (RTD variant, n) when its median episodes-to-convergence is at most "
+        "half of JAL's (non-converged runs censored at episodes + 1) and p < 0.05."
+    )
+    return Claim("a", statement, verdict, rule + "\n\n" + "\n".join(f"- {x}" for x in lines))
+
+
+def claim_deadlock_share(runs: pd.DataFrame) -> Claim:
+    """(b) About 5% of experiments deadlock."""
+    statement = "About 5% of experiments end in a learning deadlock."
+    rtd = runs[runs["algorithm"].isin(RTD_VARIANTS)]
+    if rtd.empty:
+        return Claim("b", statement, "not tested", "The sweep has no RTD run.")
+    share = wilson(int(rtd["deadlocked"].sum()), len(rtd))
+    episodes = mean_ci(rtd["deadlock_rate"], 0.0, 1.0)
+    if share[1] <= 0.05 <= share[2] and share[0] > 0:
+        verdict = "reproduced"
+    elif share[0] > 0:
+        verdict = "partly"
+    elif share[2] >= 0.05:
+        verdict = "inconclusive"
+    else:
+        verdict = "not reproduced"
+    by_algorithm = [
+        f"- {a}: {int(g['deadlocked'].sum())} of {len(g)} runs deadlocked; "
+        f"deadlocked episodes {_fmt(mean_ci(g['deadlock_rate'], 0.0, 1.0), 3)}"
+        for a, g in rtd.groupby("algorithm")
+    ]
+    evidence = (
+        f"Deadlocked RTD runs: {int(rtd['deadlocked'].sum())} of {len(rtd)}, "
+        f"share {_fmt(share, 3)} (Wilson 95%). Share of episodes flagged as deadlocks: "
+        f"{_fmt(episodes, 3)}.\n\n" + "\n".join(by_algorithm)
+    )
+    return Claim("b", statement, verdict, evidence)
+
+
+def claim_convergence_drops(runs: pd.DataFrame) -> Claim:
+    """(c) Beyond 7–10 segments the probability of convergence drops."""
+    statement = "With more than 7–10 segments the probability of convergence is much lower."
+    rtd = runs[runs["algorithm"].isin(RTD_VARIANTS)]
+    small = rtd[rtd["n_segments"] <= 7]
+    large = rtd[rtd["n_segments"] >= 10]
+    label = "n ≥ 10"
+    if large.empty:
+        large, label = rtd[rtd["n_segments"] >= 8], "n ≥ 8"
+    if small.empty or large.empty:
+        return Claim(
+            "c", statement, "not tested", "The sweep lacks arms of ≤ 7 or of ≥ 8 segments."
+        )
+    a = (int(small["converged"].sum()), len(small))
+    b = (int(large["converged"].sum()), len(large))
+    table = [[a[0], a[1] - a[0]], [b[0], b[1] - b[0]]]
+    p = float(stats.fisher_exact(table, alternative="greater").pvalue)
+    small_share, large_share = wilson(*a), wilson(*b)
+    if large_share[0] < small_share[0] and p < 0.05:
+        verdict = "reproduced"
+    elif large_share[0] < small_share[0]:
+        verdict = "partly"
+    else:
+        verdict = "not reproduced"
+    evidence = (
+        f"RTD runs converged: n ≤ 7 {_fmt(small_share)} ({a[0]}/{a[1]}), {label} "
+        f"{_fmt(large_share)} ({b[0]}/{b[1]}); one-sided Fisher exact p={p:.3g}."
+    )
+    per_n = [
+        f"- n={n}: {int(g['converged'].sum())}/{len(g)} converged"
+        for n, g in rtd.groupby("n_segments")
+    ]
+    return Claim("c", statement, verdict, evidence + "\n\n" + "\n".join(per_n))
+
+
+def claim_lambda_behaviour(runs: pd.DataFrame) -> Claim:
+    """(d) λ variants rotate about the root; Q-learning goes straight."""
+    statement = (
+        "With eligibility traces (SARSA(λ), Watkins-Q(λ), Peng-Q(λ)) the arm prefers rotating "
+        "about the root; with Q-learning it reaches the target in a straight way."
+    )
+    present = set(runs["algorithm"])
+    lambdas = [a for a in LAMBDA_VARIANTS if a in present]
+    if "rtd-q" not in present or not lambdas:
+        return Claim("d", statement, "not tested", "The sweep lacks rtd-q or every λ variant.")
+    lines, held, tested = [], 0, 0
+    for n, group in runs.groupby("n_segments"):
+        q = group[group["algorithm"] == "rtd-q"]
+        for algorithm in lambdas:
+            lam = group[group["algorithm"] == algorithm]
+            if lam.empty or q.empty:
+                continue
+            tested += 1
+            p_straight = _one_sided_less(q["straightness"].dropna(), lam["straightness"].dropna())
+            p_root = _one_sided_less(q["root_rotation"].dropna(), lam["root_rotation"].dropna())
+            ok = p_straight < 0.05 and p_root < 0.05
+            held += ok
+            lines.append(
+                f"n={n} {algorithm} vs rtd-q: straightness {lam['straightness'].mean():.2f} vs "
+                f"{q['straightness'].mean():.2f} (p={p_straight:.3g}); root rotation "
+                f"{lam['root_rotation'].mean():.0f}° vs {q['root_rotation'].mean():.0f}° "
+                f"(p={p_root:.3g}){' ✔' if ok else ''}"
+            )
+    rule = (
+        "Holds for a pair (λ variant, n) when, over successful final-window episodes, its tip "
+        "path is less straight and its root turns more than rtd-q's, both one-sided "
+        "Mann–Whitney p < 0.05."
+    )
+    return Claim(
+        "d", statement, _verdict(held, tested), rule + "\n\n" + "\n".join(f"- {x}" for x in lines)
+    )
+
+
+def _verdict(held: int, tested: int) -> str:
+    if tested == 0:
+        return "not tested"
+    if held == tested:
+        return "reproduced"
+    return "partly" if held else "not reproduced"
+
+
+def claims(runs: pd.DataFrame) -> list[Claim]:
+    """The paper's claims (a)–(d), each measured on ``runs``."""
+    return [
+        claim_faster_than_jal(runs),
+        claim_deadlock_share(runs),
+        claim_convergence_drops(runs),
+        claim_lambda_behaviour(runs),
+    ]

@@ -1,0 +1,182 @@
+"""The ``mesa-rtd`` command: ``compare``, ``sweep`` and ``report``.
+
+Every input is checked before any run starts; an error prints one line and exits with 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tomllib
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from batch.report import markdown_table, write_report
+from batch.sweep import PAPER_ALGORITHMS, Sweep, check_output_folder, save, timed_sweep
+
+#: The default comparison: sized to finish in a few minutes on two cores.
+COMPARE = {"n_segments": (3, 5, 7, 9), "seeds": 8, "episodes": 200}
+
+
+def _value(text: str) -> Any:
+    lowered = text.strip().lower()
+    if lowered in {"none", "null"}:
+        return None
+    if lowered in {"true", "false"}:
+        return lowered == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text.strip()
+
+
+def _parameter(text: str) -> tuple[str, list[Any]]:
+    name, sep, values = text.partition("=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"--param takes NAME=VALUE[,VALUE…], got {text!r}")
+    items = [v for v in values.split(",") if v.strip()]
+    if not items:
+        raise argparse.ArgumentTypeError(f"--param {name.strip()} has an empty list of values")
+    return name.strip(), [_value(v) for v in items]
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a number ≥ 1, got {value}")
+    return value
+
+
+def _common(parser: argparse.ArgumentParser, default_out: str) -> None:
+    parser.add_argument("--out", type=Path, default=Path(default_out), help="output folder")
+    parser.add_argument(
+        "--processes", type=_positive, default=2, help="worker processes (default 2)"
+    )
+    parser.add_argument("--seeds", type=_positive, help="number of seeds (0…N−1)")
+    parser.add_argument("--episodes", type=_positive, help="episodes per run")
+    parser.add_argument("--algorithms", nargs="+", metavar="NAME", help="algorithm names")
+    parser.add_argument("--segments", nargs="+", type=int, metavar="N", help="n_segments values")
+    parser.add_argument(
+        "--overwrite", action="store_true", help="replace what the output folder holds"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``mesa-rtd``."""
+    parser = argparse.ArgumentParser(
+        prog="mesa-rtd",
+        description="Collective RL with Related TD on the Multi-Joined Robot: run and report "
+        "the paper's comparison of Joint-RL against RTD.",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    compare = commands.add_parser(
+        "compare",
+        help="the default comparison: sweep, summary table, figures",
+        description="Run JAL, the baselines and the RTD variants over a few segment counts, "
+        f"print a summary table and write data and figures. Default grid: {COMPARE}.",
+    )
+    _common(compare, "out/compare")
+    sweep = commands.add_parser(
+        "sweep",
+        help="any grid, from flags or a TOML file",
+        description="Run a grid of algorithms × n_segments × seeds × model parameters.",
+    )
+    _common(sweep, "out/sweep")
+    sweep.add_argument("--config", type=Path, help="TOML file with the sweep's keys")
+    sweep.add_argument(
+        "--param",
+        type=_parameter,
+        action="append",
+        default=[],
+        metavar="NAME=V1,V2",
+        help="sweep another model parameter (repeatable)",
+    )
+    report = commands.add_parser(
+        "report",
+        help="figures and tables from saved data",
+        description="Summary table, figures and optionally REPRODUCTION.md from a sweep folder.",
+    )
+    report.add_argument("data", type=Path, help="a sweep's output folder")
+    report.add_argument("--out", type=Path, help="where to write (default: the data folder)")
+    report.add_argument("--reproduction", type=Path, help="also write REPRODUCTION.md here")
+    return parser
+
+
+def _read_config(path: Path) -> dict[str, Any]:
+    try:
+        with path.open("rb") as handle:
+            return tomllib.load(handle)
+    except OSError as error:
+        raise ValueError(f"--config {path}: cannot read it ({error.strerror})") from None
+    except tomllib.TOMLDecodeError as error:
+        raise ValueError(f"--config {path}: not valid TOML ({error})") from None
+
+
+def _sweep_from(args: argparse.Namespace, defaults: dict[str, Any]) -> Sweep:
+    description: dict[str, Any] = {"algorithms": PAPER_ALGORITHMS, **defaults}
+    if getattr(args, "config", None) is not None:
+        description.update(_read_config(args.config))
+    flags = {
+        "algorithms": args.algorithms,
+        "n_segments": args.segments,
+        "seeds": args.seeds,
+        "episodes": args.episodes,
+    }
+    description.update({k: v for k, v in flags.items() if v is not None})
+    extra = dict(getattr(args, "param", []))
+    if extra:
+        description["parameters"] = {**description.get("parameters", {}), **extra}
+    return Sweep.from_dict(description)
+
+
+def _run(args: argparse.Namespace, defaults: dict[str, Any], *, report: bool) -> int:
+    sweep = _sweep_from(args, defaults)
+    check_output_folder(args.out, overwrite=args.overwrite)
+    print(
+        f"mesa-rtd: {sweep.n_runs} runs ({len(sweep.algorithms)} algorithms × "
+        f"{len(sweep.n_segments)} segment counts × {len(sweep.seeds)} seeds"
+        f"{' × parameters' if sweep.parameters else ''}), {sweep.episodes} episodes each, "
+        f"{args.processes} processes → {args.out}",
+        flush=True,
+    )
+    frame, seconds = timed_sweep(sweep, processes=args.processes, progress=not args.quiet)
+    save(frame, args.out, sweep, seconds=seconds)
+    print(f"mesa-rtd: {len(frame)} rows in {seconds:.1f} s; data in {args.out}")
+    if report:
+        result = write_report(args.out)
+        print()
+        print(markdown_table(result["summary"]))
+        print()
+        print(f"mesa-rtd: figures and tables written to {args.out}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``mesa-rtd``; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "compare":
+            return _run(args, dict(COMPARE), report=True)
+        if args.command == "sweep":
+            return _run(args, {}, report=False)
+        result = write_report(args.data, args.out, reproduction=args.reproduction)
+        print(markdown_table(result["summary"]))
+        for claim in result["claims"]:
+            print(f"({claim.key}) {claim.verdict}: {claim.statement}")
+        print(f"mesa-rtd: {len(result['files'])} files written to {args.out or args.data}")
+        return 0
+    except (ValueError, TypeError) as error:
+        print(f"mesa-rtd: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,151 @@
+"""The comparison's figures, drawn with matplotlib and written as PNG and SVG.
+
+Figures are built with matplotlib's object API (no pyplot), so drawing them never changes the
+caller's backend, in a notebook or a worker process. Holds :func:`write_figures` and one
+function per figure, each returning its ``Figure``: :func:`rtd_error_per_episode` (the
+paper's Fig. 8), :func:`success_and_convergence`, :func:`deadlock_rate` and :func:`behaviour`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+from scipy import stats
+
+from batch.analysis import mean_ci, wilson
+
+_STYLE = {"jal": {"color": "black", "linestyle": "--"}}
+#: Natural range of each per-run measure, to clip intervals to.
+_RANGES = {
+    "success_rate": (0.0, 1.0),
+    "deadlock_rate": (0.0, 1.0),
+    "convergence_episode": (1.0, np.inf),
+    "straightness": (1.0, np.inf),
+    "root_rotation": (0.0, np.inf),
+}
+
+
+def _style(algorithm: str) -> dict:
+    return _STYLE.get(algorithm, {})
+
+
+def _save(figure: Figure, out: Path, name: str) -> list[Path]:
+    paths = [out / f"{name}.png", out / f"{name}.svg"]
+    for path in paths:
+        figure.savefig(path, dpi=120, bbox_inches="tight")
+    return paths
+
+
+def rtd_error_per_episode(frame: pd.DataFrame) -> Figure:
+    """Mean |RTD error| per episode, mean and 95% CI over seeds, one panel per n_segments."""
+    sizes = sorted(frame["n_segments"].unique())
+    columns = min(3, len(sizes))
+    rows = -(-len(sizes) // columns)
+    figure = Figure(figsize=(5 * columns, 3.6 * rows))
+    axes = figure.subplots(rows, columns, squeeze=False, sharex=True)
+    for ax, n in zip(axes.flat, sizes, strict=False):
+        for algorithm, group in frame[frame["n_segments"] == n].groupby("algorithm"):
+            table = group.pivot_table(index="Episode", columns="seed", values="MeanRTDError")
+            mean = table.mean(axis=1)
+            seeds = table.count(axis=1)
+            sem = table.std(axis=1, ddof=1) / np.sqrt(seeds)
+            half = stats.t.ppf(0.975, np.maximum(seeds - 1, 1)) * sem.fillna(0)
+            line = ax.plot(mean.index, mean, label=algorithm, linewidth=1.2, **_style(algorithm))
+            ax.fill_between(
+                mean.index, mean - half, mean + half, alpha=0.2, color=line[0].get_color()
+            )
+        ax.set_title(f"{n} segments")
+        ax.set_xlabel("episode")
+        ax.set_ylabel("mean |RTD error|")
+    for ax in list(axes.flat)[len(sizes) :]:
+        ax.set_visible(False)
+    axes.flat[0].legend(fontsize=7)
+    figure.suptitle(
+        "Average RTD error per agent per episode (cf. the paper's Fig. 8), 95% CI over seeds"
+    )
+    return figure
+
+
+def _by_size(runs: pd.DataFrame, column: str, share: bool = False) -> dict[str, pd.DataFrame]:
+    curves = {}
+    for algorithm, group in runs.groupby("algorithm"):
+        rows = []
+        for n, cell in group.groupby("n_segments"):
+            if share:
+                estimate = wilson(int(cell[column].sum()), len(cell))
+            else:
+                estimate = mean_ci(cell[column], *_RANGES.get(column, (-np.inf, np.inf)))
+            rows.append((n, *estimate))
+        curves[algorithm] = pd.DataFrame(rows, columns=["n", "mean", "low", "high"])
+    return curves
+
+
+def _errorbar_panel(ax, curves: dict[str, pd.DataFrame], ylabel: str) -> None:
+    # Dodge the algorithms sideways a little so that equal values do not hide each other.
+    offsets = np.linspace(-0.15, 0.15, len(curves)) if len(curves) > 1 else [0.0]
+    for offset, (algorithm, curve) in zip(offsets, curves.items(), strict=True):
+        ax.errorbar(
+            curve["n"] + offset,
+            curve["mean"],
+            yerr=[curve["mean"] - curve["low"], curve["high"] - curve["mean"]],
+            label=algorithm,
+            marker="o",
+            markersize=3,
+            capsize=2,
+            **_style(algorithm),
+        )
+    ax.set_xlabel("n_segments")
+    ax.set_ylabel(ylabel)
+
+
+def success_and_convergence(runs: pd.DataFrame) -> Figure:
+    """Success rate, share of runs converged and episodes to convergence against n_segments."""
+    figure = Figure(figsize=(16, 4))
+    axes = figure.subplots(1, 3)
+    _errorbar_panel(axes[0], _by_size(runs, "success_rate"), "success rate (final window)")
+    _errorbar_panel(axes[1], _by_size(runs, "converged", share=True), "share of runs converged")
+    _errorbar_panel(
+        axes[2], _by_size(runs, "convergence_episode"), "episodes to convergence (censored)"
+    )
+    axes[0].legend(fontsize=7)
+    figure.suptitle("Success and convergence against the number of segments (95% CI)")
+    return figure
+
+
+def deadlock_rate(runs: pd.DataFrame) -> Figure:
+    """Share of deadlocked episodes and of deadlocked runs against n_segments."""
+    figure = Figure(figsize=(11, 4))
+    axes = figure.subplots(1, 2)
+    _errorbar_panel(axes[0], _by_size(runs, "deadlock_rate"), "share of episodes deadlocked")
+    _errorbar_panel(axes[1], _by_size(runs, "deadlocked", share=True), "share of runs deadlocked")
+    axes[0].legend(fontsize=7)
+    figure.suptitle("Learning deadlocks against the number of segments (95% CI)")
+    return figure
+
+
+def behaviour(runs: pd.DataFrame) -> Figure:
+    """Tip-path straightness and root rotation per successful episode, Q-learning vs λ variants."""
+    keep = runs[runs["algorithm"].str.startswith("rtd-")]
+    figure = Figure(figsize=(11, 4))
+    axes = figure.subplots(1, 2)
+    _errorbar_panel(axes[0], _by_size(keep, "straightness"), "path length / straight distance")
+    _errorbar_panel(axes[1], _by_size(keep, "root_rotation"), "root rotation per episode (°)")
+    axes[0].legend(fontsize=7)
+    figure.suptitle("Behaviour in successful final-window episodes (95% CI)")
+    return figure
+
+
+def write_figures(frame: pd.DataFrame, runs: pd.DataFrame, out: Path) -> list[Path]:
+    """Every figure into ``out``; returns the files written."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    figures = {
+        "fig8_rtd_error": rtd_error_per_episode(frame),
+        "success_convergence": success_and_convergence(runs),
+        "deadlock": deadlock_rate(runs),
+        "behaviour": behaviour(runs),
+    }
+    return [path for name, figure in figures.items() for path in _save(figure, out, name)]
