@@ -1,0 +1,148 @@
+"""Sweeps into pandas: columns, row counts, Parquet, determinism, validation before any run."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from batch import analysis, sweep
+from batch.sweep import Sweep, load, run_sweep, save
+
+SMALL = {
+    "algorithms": ["rtd-q", "jal"],
+    "n_segments": [3, 4],
+    "seeds": 2,
+    "episodes": 4,
+    "parameters": {"max_episode_steps": [150]},
+}
+
+
+@pytest.fixture(scope="module")
+def small_frame():
+    return run_sweep(Sweep.create(**SMALL), processes=1, progress=False)
+
+
+def test_columns_and_one_row_per_run_and_episode(small_frame):
+    assert list(small_frame.columns[:5]) == [
+        "run",
+        "algorithm",
+        "n_segments",
+        "seed",
+        "max_episode_steps",
+    ]
+    for column in ["Episode", "Steps", "Success", "Deadlock", "MeanRTDError", "FinalDistance"]:
+        assert column in small_frame.columns
+    assert len(small_frame) == 2 * 2 * 2 * 4
+    assert small_frame.groupby("run").size().tolist() == [4] * 8
+    assert (small_frame.groupby("run").Episode.apply(list) == pd.Series([[1, 2, 3, 4]] * 8)).all()
+    assert small_frame.Success.dtype == bool
+    assert (small_frame.Steps <= 150).all()
+    # run numbers follow the grid: algorithm, n_segments, then seed fastest
+    first = small_frame.drop_duplicates("run")
+    assert first[["algorithm", "n_segments", "seed"]].values.tolist() == [
+        ["rtd-q", 3, 0],
+        ["rtd-q", 3, 1],
+        ["rtd-q", 4, 0],
+        ["rtd-q", 4, 1],
+        ["jal", 3, 0],
+        ["jal", 3, 1],
+        ["jal", 4, 0],
+        ["jal", 4, 1],
+    ]
+
+
+def test_parquet_round_trip(small_frame, tmp_path):
+    save(small_frame, tmp_path, Sweep.create(**SMALL), seconds=1.0)
+    frame, meta = load(tmp_path)
+    pd.testing.assert_frame_equal(frame, small_frame, check_exact=True)
+    assert meta["rows"] == len(small_frame)
+    assert meta["sweep"]["algorithms"] == ["rtd-q", "jal"]
+    csv = pd.read_csv(tmp_path / "results.csv")
+    assert len(csv) == len(small_frame)
+    assert not list(tmp_path.glob(".*.tmp"))  # atomic writes leave no temporaries
+
+
+def test_same_seeds_same_table_whatever_the_processes(small_frame):
+    parallel = run_sweep(Sweep.create(**SMALL), processes=2, progress=False)
+    pd.testing.assert_frame_equal(parallel, small_frame, check_exact=True)
+    other_seeds = run_sweep(Sweep.create(**{**SMALL, "seeds": [5, 6]}), progress=False)
+    assert not np.array_equal(other_seeds.Steps.to_numpy(), small_frame.Steps.to_numpy())
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ({"algorithms": ["rtd-q", "td-lambda"]}, "unknown algorithm 'td-lambda'"),
+        ({"algorithms": []}, "algorithms needs at least one value"),
+        ({"n_segments": [1]}, "n_segments"),
+        ({"seeds": 0}, "seeds"),
+        ({"seeds": [1, 1]}, "distinct"),
+        ({"episodes": 0}, "episodes"),
+        ({"parameters": {"alpha": []}}, "alpha"),
+        ({"parameters": {"alpha": [0.1, 2.0]}}, "alpha"),
+        ({"parameters": {"speed": [1]}}, "unknown model parameter 'speed'"),
+        ({"parameters": {"rng": [1]}}, "set by the sweep"),
+    ],
+)
+def test_bad_sweeps_are_refused_before_any_run(monkeypatch, change, match):
+    def no_run(*args, **kwargs):
+        raise AssertionError("a run started")
+
+    monkeypatch.setattr(sweep, "_execute", no_run)
+    with pytest.raises((ValueError, TypeError), match=match):
+        run_sweep(Sweep.create(**{**SMALL, **change}), progress=False)
+
+
+def test_convergence_episode_by_hand():
+    success = np.array([0, 0, 1, 1, 1, 1, 1], dtype=bool)
+    steps = np.array([1000, 1000, 90, 80, 70, 60, 50])
+    # windows of 3: [0,0,1] no; [0,1,1] no; [1,1,1] with mean steps 80 <= 100 → from episode 3
+    assert analysis.convergence_episode(success, steps, 1000, window=3) == 3
+    # a 10% step limit of 70 steps: windows start at 3 (mean 80), 4 (70) → episode 4
+    assert analysis.convergence_episode(success, steps, 700, window=3) == 4
+    assert analysis.convergence_episode(success, steps, 100, window=3) is None
+    assert analysis.convergence_episode(success[:2], steps[:2], 1000, window=3) is None
+
+
+def test_intervals_by_hand():
+    # Wilson 95% for 5 of 10: centre (0.5 + z²/20)/(1 + z²/10) = 0.5, half-width ≈ 0.2765
+    share, low, high = analysis.wilson(5, 10)
+    assert share == 0.5
+    assert low == pytest.approx(0.2366, abs=1e-4)
+    assert high == pytest.approx(0.7634, abs=1e-4)
+    # t interval of [1, 2, 3]: mean 2, sd 1, t(0.975, 2) = 4.3027 → ± 2.4841
+    mean, low, high = analysis.mean_ci([1.0, 2.0, 3.0])
+    assert (mean, low, high) == pytest.approx((2.0, -0.4841, 4.4841), abs=1e-4)
+    assert analysis.mean_ci([1.0, 2.0, 3.0], 0.0, 4.0)[1:] == pytest.approx((0.0, 4.0))
+
+
+def _runs(algorithm, n, convergence, converged, **extra):
+    return {
+        "algorithm": algorithm,
+        "n_segments": n,
+        "convergence_episode": convergence,
+        "converged": converged,
+        "deadlocked": False,
+        "deadlock_rate": 0.0,
+        "straightness": 1.5,
+        "root_rotation": 100.0,
+        **extra,
+    }
+
+
+def test_claim_a_verdicts_follow_the_numbers():
+    fast = [_runs("rtd-q", 5, 10 + i, True) for i in range(6)]
+    slow = [_runs("jal", 5, 201, False) for _ in range(6)]
+    claim = analysis.claim_faster_than_jal(pd.DataFrame(fast + slow))
+    assert claim.verdict == "reproduced"
+    same = [_runs("rtd-q", 5, 201, False) for _ in range(6)]
+    assert analysis.claim_faster_than_jal(pd.DataFrame(same + slow)).verdict == "not reproduced"
+    assert analysis.claim_faster_than_jal(pd.DataFrame(fast)).verdict == "not tested"
+
+
+def test_claim_c_needs_both_small_and_large_arms():
+    small = [_runs("rtd-q", 5, 10, True) for _ in range(20)]
+    large = [_runs("rtd-q", 11, 201, i < 5, deadlocked=False) for i in range(20)]
+    assert analysis.claim_convergence_drops(pd.DataFrame(small + large)).verdict == "reproduced"
+    assert analysis.claim_convergence_drops(pd.DataFrame(small)).verdict == "not tested"
+    even = [_runs("rtd-q", 11, 10, True) for _ in range(20)]
+    assert analysis.claim_convergence_drops(pd.DataFrame(small + even)).verdict == "not reproduced"
