@@ -18,6 +18,8 @@ from scipy import stats
 from batch.analysis import mean_ci, wilson
 
 _STYLE = {"jal": {"color": "black", "linestyle": "--"}}
+#: Episodes in the running mean of the RTD-error curves.
+SMOOTHING = 5
 #: Natural range of each per-run measure, to clip intervals to.
 _RANGES = {
     "success_rate": (0.0, 1.0),
@@ -44,19 +46,20 @@ def rtd_error_per_episode(frame: pd.DataFrame) -> Figure:
     sizes = sorted(frame["n_segments"].unique())
     columns = min(3, len(sizes))
     rows = -(-len(sizes) // columns)
-    figure = Figure(figsize=(5 * columns, 3.6 * rows))
+    figure = Figure(figsize=(5 * columns, 3.6 * rows), layout="constrained")
     axes = figure.subplots(rows, columns, squeeze=False, sharex=True)
     for ax, n in zip(axes.flat, sizes, strict=False):
         for algorithm, group in frame[frame["n_segments"] == n].groupby("algorithm"):
             table = group.pivot_table(index="Episode", columns="seed", values="MeanRTDError")
+            # Each seed's curve is smoothed over SMOOTHING episodes before the mean over seeds.
+            table = table.rolling(SMOOTHING, min_periods=1).mean()
             mean = table.mean(axis=1)
             seeds = table.count(axis=1)
             sem = table.std(axis=1, ddof=1) / np.sqrt(seeds)
             half = stats.t.ppf(0.975, np.maximum(seeds - 1, 1)) * sem.fillna(0)
             line = ax.plot(mean.index, mean, label=algorithm, linewidth=1.2, **_style(algorithm))
-            ax.fill_between(
-                mean.index, mean - half, mean + half, alpha=0.2, color=line[0].get_color()
-            )
+            lower = np.maximum(mean - half, 0.0)
+            ax.fill_between(mean.index, lower, mean + half, alpha=0.15, color=line[0].get_color())
         ax.set_title(f"{n} segments")
         ax.set_xlabel("episode")
         ax.set_ylabel("mean |RTD error|")
@@ -64,7 +67,8 @@ def rtd_error_per_episode(frame: pd.DataFrame) -> Figure:
         ax.set_visible(False)
     axes.flat[0].legend(fontsize=7)
     figure.suptitle(
-        "Average RTD error per agent per episode (cf. the paper's Fig. 8), 95% CI over seeds"
+        "Average RTD error per agent per episode (cf. the paper's Fig. 8): mean over seeds of "
+        f"{SMOOTHING}-episode running means, 95% CI"
     )
     return figure
 
@@ -103,7 +107,7 @@ def _errorbar_panel(ax, curves: dict[str, pd.DataFrame], ylabel: str) -> None:
 
 def success_and_convergence(runs: pd.DataFrame) -> Figure:
     """Success rate, share of runs converged and episodes to convergence against n_segments."""
-    figure = Figure(figsize=(16, 4))
+    figure = Figure(figsize=(16, 4), layout="constrained")
     axes = figure.subplots(1, 3)
     _errorbar_panel(axes[0], _by_size(runs, "success_rate"), "success rate (final window)")
     _errorbar_panel(axes[1], _by_size(runs, "converged", share=True), "share of runs converged")
@@ -117,7 +121,7 @@ def success_and_convergence(runs: pd.DataFrame) -> Figure:
 
 def deadlock_rate(runs: pd.DataFrame) -> Figure:
     """Share of deadlocked episodes and of deadlocked runs against n_segments."""
-    figure = Figure(figsize=(11, 4))
+    figure = Figure(figsize=(11, 4), layout="constrained")
     axes = figure.subplots(1, 2)
     _errorbar_panel(axes[0], _by_size(runs, "deadlock_rate"), "share of episodes deadlocked")
     _errorbar_panel(axes[1], _by_size(runs, "deadlocked", share=True), "share of runs deadlocked")
@@ -129,7 +133,7 @@ def deadlock_rate(runs: pd.DataFrame) -> Figure:
 def behaviour(runs: pd.DataFrame) -> Figure:
     """Tip-path straightness and root rotation per successful episode, Q-learning vs λ variants."""
     keep = runs[runs["algorithm"].str.startswith("rtd-")]
-    figure = Figure(figsize=(11, 4))
+    figure = Figure(figsize=(11, 4), layout="constrained")
     axes = figure.subplots(1, 2)
     _errorbar_panel(axes[0], _by_size(keep, "straightness"), "path length / straight distance")
     _errorbar_panel(axes[1], _by_size(keep, "root_rotation"), "root rotation per episode (°)")
