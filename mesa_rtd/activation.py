@@ -39,7 +39,8 @@ class InfluenceActivation:
         simultaneous: If true, all agents observe before any performs (one composite action on a
             composite state, as in joint learning); otherwise each observes just before it acts.
         split_reward: If true, agents learning from the environment share the reward equally
-            (local-joint learning); otherwise each gets all of it.
+            (local-joint learning); otherwise each gets all of it. Feedback sent upstream always
+            carries the whole reward.
     """
 
     def __init__(

@@ -43,11 +43,15 @@ class CompositeAction:
             raise ValueError(f"actions must have {self.n_members} entries, got {len(actions)}")
         composite = 0
         for action in reversed(actions):
+            if not 0 <= action < self.n_member_actions:
+                raise ValueError(f"actions must be in [0, {self.n_member_actions}), got {action}")
             composite = composite * self.n_member_actions + action
         return composite
 
     def decode(self, composite: int) -> list[int]:
         """The members' actions of ``composite``."""
+        if not 0 <= composite < self.n_actions:
+            raise ValueError(f"composite must be in [0, {self.n_actions}), got {composite}")
         actions = []
         for _ in range(self.n_members):
             composite, action = divmod(composite, self.n_member_actions)

@@ -76,7 +76,8 @@ class TDLearner:
         gamma: Discount γ, in [0, 1].
         trace_decay: Eligibility discount λ, in [0, 1]; unused by one-step rules.
         traces: ``"accumulating"`` (e += 1 on a visit) or ``"replacing"`` (e = 1).
-        trace_cutoff: Traces below this are dropped, which bounds the work per step.
+        trace_cutoff: A sparse store drops traces below this, which bounds its work per step;
+            a dense store keeps every trace (its step costs the same either way).
     """
 
     #: Name used in registries and saved files.
