@@ -337,11 +337,12 @@ class MultiJointRobot(mesa.Model):
     def _build_learners(self) -> None:
         spec = ALGORITHMS[self.algorithm]
         rule = spec.rule or self.joint_rule
-        policy = (
+        self.policy = policy = (
             Softmax(self.temperature)
             if self.policy_name == "softmax"
             else EpsilonGreedy(self.epsilon)
         )
+        self.greedy = False
         learner_parameters = {
             "alpha": self.alpha,
             "gamma": self.gamma,
@@ -496,6 +497,16 @@ class MultiJointRobot(mesa.Model):
         target = self.episode.episode + n
         while self.running and self.episode.episode < target:
             self.step()
+
+    def set_greedy(self, greedy: bool = True) -> None:
+        """Act greedily (ε = 0) to watch the learned policy, or return to the configured policy.
+
+        Learning goes on either way; only exploration stops.
+        """
+        policy = EpsilonGreedy(0.0) if greedy else self.policy
+        for agent in self.activation.agents:
+            agent.policy = policy
+        self.greedy = bool(greedy)
 
     @property
     def learners(self) -> list:
