@@ -31,7 +31,7 @@ from mesa_rtd import (
 from mesa_rtd._validation import check_choice, check_int, check_real
 from mesa_rtd.influence import check_influence_decay, check_max_distance
 from mesa_rtd.policies import EpsilonGreedy, Softmax
-from mesa_rtd.td import RULES, TRACE_KINDS
+from mesa_rtd.td import RULES, TRACE_KINDS, TDLearner
 from models.mjr.agents import Segment
 from models.mjr.world import (
     ROTATIONS,
@@ -171,6 +171,11 @@ class MultiJointRobot(mesa.Model):
             tip stayed within one cell size of where it was on average.
         segment_reporters: Also collect each segment's mean |RTD error| per episode (agent
             data; ``batch_run`` then gives one row per segment and episode).
+        segment_class: The agent class of the segments: a subclass of
+            :class:`~models.mjr.agents.Segment` overriding feedback hooks is a new
+            collective-RL rule.
+        learner_class: A :class:`~mesa_rtd.TDLearner` subclass to learn with instead of the
+            algorithm's own rule (the algorithm still decides the wiring).
     """
 
     def __init__(
@@ -199,6 +204,8 @@ class MultiJointRobot(mesa.Model):
         reward: Any = None,
         deadlock_window: int = 100,
         segment_reporters: bool = False,
+        segment_class: type[Segment] = Segment,
+        learner_class: type[TDLearner] | None = None,
     ) -> None:
         # Every argument is checked before anything is built.
         self.n_segments = check_int("n_segments", n_segments, low=2)
@@ -223,6 +230,16 @@ class MultiJointRobot(mesa.Model):
         self.policy_name = check_choice("policy", policy, POLICIES)
         self.temperature = check_real("temperature", temperature, low=0.0, low_open=True)
         self.deadlock_window = check_int("deadlock_window", deadlock_window, low=1)
+        if not (isinstance(segment_class, type) and issubclass(segment_class, Segment)):
+            raise TypeError(f"segment_class must be a subclass of Segment, got {segment_class!r}")
+        if learner_class is not None and not (
+            isinstance(learner_class, type) and issubclass(learner_class, TDLearner)
+        ):
+            raise TypeError(
+                f"learner_class must be a subclass of mesa_rtd.TDLearner, got {learner_class!r}"
+            )
+        self.segment_class = segment_class
+        self.learner_class = learner_class
         self.state_encoder = LinkOrientation() if state_encoder is None else state_encoder
         self.reward_function = GrandPrixReward() if reward is None else reward
         if not callable(self.state_encoder) or not hasattr(self.state_encoder, "n_states"):
@@ -250,6 +267,8 @@ class MultiJointRobot(mesa.Model):
             n_agents=self.n_segments,
         )
         self.headings: list[int] = list(self._initial_headings)
+        self.step_rotations: list[int] = [0] * self.n_segments
+        self.previous_distance = math.nan
         self.segments: list[Segment] = []
         self._build_learners()
         self.tip_trail: deque[tuple[float, float]] = deque(maxlen=max(self.deadlock_window, 50))
@@ -355,9 +374,9 @@ class MultiJointRobot(mesa.Model):
             learner = None
             if spec.family != "joint" and index < acting:
                 values = DenseQTable(self.state_encoder.n_states, n_actions)
-                learner = make_learner(rule, values, **learner_parameters)
+                learner = self._make_learner(rule, values, learner_parameters)
             self.segments.append(
-                Segment(
+                self.segment_class(
                     self,
                     index,
                     learner=learner,
@@ -372,7 +391,7 @@ class MultiJointRobot(mesa.Model):
                 self,
                 self.segments[:acting],
                 n_actions,
-                learner=make_learner(rule, values, **learner_parameters),
+                learner=self._make_learner(rule, values, learner_parameters),
                 policy=policy,
             )
             graph = InfluenceGraph([], nodes=[self.joint_agent])
@@ -386,6 +405,11 @@ class MultiJointRobot(mesa.Model):
                 split_reward=spec.family == "local-joint",
             )
 
+    def _make_learner(self, rule: str, values: Any, parameters: dict[str, Any]) -> TDLearner:
+        if self.learner_class is not None:
+            return self.learner_class(values, **parameters)
+        return make_learner(rule, values, **parameters)
+
     # -------------------------------------------------------------- geometry
     def rotate(self, index: int, steps: int) -> None:
         """Segment ``index`` turns every following segment by ``steps`` × 5°.
@@ -397,6 +421,7 @@ class MultiJointRobot(mesa.Model):
             headings = self.headings
             for k in range(index + 1, self.n_segments):
                 headings[k] = (headings[k] + steps) % TURN
+            self.step_rotations[index] += steps
             if index == 0:
                 self.episode.root_rotation += abs(steps) * STEP_DEGREES
 
@@ -424,6 +449,18 @@ class MultiJointRobot(mesa.Model):
         x, y = self.tip if point is None else point
         cx, cy = self.grid.center(self.target)
         return math.hypot(x - cx, y - cy)
+
+    def reward_without(self, index: int) -> float:
+        """The reward this step would have given had segment ``index`` not rotated.
+
+        The counterfactual of difference rewards: the rest of the arm's rotations this step
+        stand, segment ``index``'s is undone. Valid after the segments acted in a step.
+        """
+        undo = self.step_rotations[index]
+        headings = [(h - undo) % TURN if k > index else h for k, h in enumerate(self.headings)]
+        tip = forward_kinematics(self.base, headings, self.segment_length)[-1]
+        reached = self.grid.cell_of(*tip) == self.target
+        return self.reward_function(self.previous_distance, self.distance_to_target(tip), reached)
 
     def reached(self) -> bool:
         """Whether the tip is in the target cell."""
@@ -478,7 +515,8 @@ class MultiJointRobot(mesa.Model):
             return
         stats = self.episode
         previous_tip = self.tip
-        previous_distance = stats.final_distance
+        previous_distance = self.previous_distance = stats.final_distance
+        self.step_rotations = [0] * self.n_segments
         self.activation.act()
         tip = self._update_pose()
         distance = self.distance_to_target()
