@@ -55,6 +55,10 @@ class Feedback(NamedTuple):
         """Feedback on reaching a terminal state: no value follows."""
         return cls(reward, 0.0, 0.0)
 
+    def with_reward(self, reward: float) -> Feedback:
+        """The same values with another reward (for rules that credit rewards differently)."""
+        return Feedback(reward, self.chosen_value, self.best_value)
+
 
 TRACE_KINDS = ("accumulating", "replacing")
 

@@ -269,6 +269,7 @@ class MultiJointRobot(mesa.Model):
         self.headings: list[int] = list(self._initial_headings)
         self.step_rotations: list[int] = [0] * self.n_segments
         self.previous_distance = math.nan
+        self.step_reward = math.nan
         self.segments: list[Segment] = []
         self._build_learners()
         self.tip_trail: deque[tuple[float, float]] = deque(maxlen=max(self.deadlock_window, 50))
@@ -521,7 +522,7 @@ class MultiJointRobot(mesa.Model):
         tip = self._update_pose()
         distance = self.distance_to_target()
         reached = self.reached()
-        reward = self.reward_function(previous_distance, distance, reached)
+        reward = self.step_reward = self.reward_function(previous_distance, distance, reached)
         stats.rtd_error_sum += self.activation.feed_back(reward, terminal=reached)
         stats.steps += 1
         stats.final_distance = distance

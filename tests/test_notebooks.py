@@ -1,0 +1,61 @@
+"""The notebooks run top to bottom (with small sizes) and are stored without outputs."""
+
+from pathlib import Path
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+
+NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
+SMALL = {
+    "01_reproduce.ipynb": "\n".join(
+        [
+            "ARM_SEGMENTS = 4",
+            "TRAIN_EPISODES = 15",
+            "SWEEP_SEGMENTS = [3, 4]",
+            'SWEEP_ALGORITHMS = ["jal", "rtd-q"]',
+            "SWEEP_SEEDS = [0, 1]",
+            "SWEEP_EPISODES = 12",
+        ]
+    ),
+    "02_custom_rule.ipynb": "N_SEGMENTS = [4]\nSEEDS = [0, 1]\nEPISODES = 12",
+}
+
+
+def parameters_cell(notebook):
+    cells = [c for c in notebook.cells if "parameters" in c.metadata.get("tags", [])]
+    assert len(cells) == 1, "a notebook needs exactly one cell tagged 'parameters'"
+    return cells[0]
+
+
+def test_every_notebook_is_covered():
+    assert sorted(p.name for p in NOTEBOOKS.glob("*.ipynb")) == sorted(SMALL)
+
+
+@pytest.mark.parametrize("name", sorted(SMALL))
+def test_notebook_runs_top_to_bottom(name):
+    notebook = nbformat.read(NOTEBOOKS / name, as_version=4)
+    parameters_cell(notebook).source = SMALL[name]
+    client = NotebookClient(
+        notebook,
+        timeout=600,
+        kernel_name="python3",
+        resources={"metadata": {"path": str(NOTEBOOKS)}},
+    )
+    client.execute()  # raises CellExecutionError on the first failing cell
+    images = [
+        output
+        for cell in notebook.cells
+        if cell.cell_type == "code"
+        for output in cell.get("outputs", [])
+        if "image/png" in output.get("data", {})
+    ]
+    assert len(images) >= 2, "the figures were not drawn inline"
+
+
+@pytest.mark.parametrize("name", sorted(SMALL))
+def test_notebook_is_stored_without_outputs(name):
+    notebook = nbformat.read(NOTEBOOKS / name, as_version=4)
+    for cell in notebook.cells:
+        if cell.cell_type == "code":
+            assert cell.outputs == [] and cell.execution_count is None
