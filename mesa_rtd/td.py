@@ -213,6 +213,28 @@ class TDLearner:
         self.action = None
         self._current_step = self._trace_step = self._abs_error = self._weight = 0.0
 
+    def restore(
+        self,
+        values: ActionValues,
+        eligibility: dict[tuple[Hashable, int], float],
+        current: tuple[Hashable, int, bool] | None,
+    ) -> None:
+        """Take over saved values, traces and current pair (see :mod:`mesa_rtd.persistence`).
+
+        Args:
+            values: The action values.
+            eligibility: Traces of earlier pairs, as :attr:`eligibility` returns them.
+            current: ``(state, action, greedy)`` of the current pair, or ``None`` between episodes.
+        """
+        traces = values.new_traces()
+        for (state, action), e in eligibility.items():
+            traces.set(state, action, e)
+        self.values = values
+        self._traces = traces
+        self.state, self.action, self.greedy = (None, None, True) if current is None else current
+        self._value = None
+        self._current_step = self._trace_step = self._abs_error = self._weight = 0.0
+
     # -------------------------------------------------------------- queries
     def current_feedback(self, reward: float) -> Feedback:
         """The message it sends upstream: ``reward`` and its values of the current pair."""

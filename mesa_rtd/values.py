@@ -36,6 +36,9 @@ class ActionValues(Protocol):
     def add(self, state: Hashable, action: int, amount: float) -> None:
         """Q(state, action) += amount."""
 
+    def set(self, state: Hashable, action: int, value: float) -> None:
+        """Q(state, action) = value."""
+
     def best(self, state: Hashable) -> float:
         """Max over actions of Q(state, ·)."""
 
@@ -80,6 +83,9 @@ class DenseQTable:
 
     def add(self, state: int, action: int, amount: float) -> None:  # noqa: D102
         self.array[state, action] += amount
+
+    def set(self, state: int, action: int, value: float) -> None:  # noqa: D102
+        self.array[state, action] = value
 
     def best(self, state: int) -> float:  # noqa: D102
         return max(self.array[state].tolist())
@@ -137,6 +143,12 @@ class SparseQTable:
         if row is None:
             row = self._rows[state] = {}
         row[action] = row.get(action, self.initial_value) + amount
+
+    def set(self, state: Hashable, action: int, value: float) -> None:  # noqa: D102
+        row = self._rows.get(state)
+        if row is None:
+            row = self._rows[state] = {}
+        row[action] = value
 
     def best(self, state: Hashable) -> float:  # noqa: D102
         row = self._rows.get(state)
@@ -213,6 +225,9 @@ class Traces(Protocol):
     def discard(self, state: Hashable, action: int) -> None:
         """e(state, action) = 0."""
 
+    def set(self, state: Hashable, action: int, value: float) -> None:
+        """e(state, action) = value (restoring saved traces)."""
+
     def apply(self, values: ActionValues, step: float) -> None:
         """Q(s, a) += step · e(s, a) for every pair."""
 
@@ -251,6 +266,10 @@ class DenseTraces:
     def discard(self, state: int, action: int) -> None:  # noqa: D102
         self.array[state, action] = 0.0
 
+    def set(self, state: int, action: int, value: float) -> None:  # noqa: D102
+        self.array[state, action] = value
+        self._any = self._any or value != 0.0
+
     def apply(self, values: DenseQTable, step: float) -> None:  # noqa: D102
         values.array += step * self.array
 
@@ -287,6 +306,12 @@ class SparseTraces:
 
     def discard(self, state: Hashable, action: int) -> None:  # noqa: D102
         self._traces.pop((state, action), None)
+
+    def set(self, state: Hashable, action: int, value: float) -> None:  # noqa: D102
+        if value:
+            self._traces[(state, action)] = value
+        else:
+            self.discard(state, action)
 
     def apply(self, values: ActionValues, step: float) -> None:  # noqa: D102
         add = values.add

@@ -11,9 +11,11 @@ initial pose. Data are collected once per finished episode.
 from __future__ import annotations
 
 import math
+import os
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
+from pathlib import Path
 from typing import Any
 
 import mesa
@@ -30,6 +32,7 @@ from mesa_rtd import (
 )
 from mesa_rtd._validation import check_choice, check_int, check_real
 from mesa_rtd.influence import check_influence_decay, check_max_distance
+from mesa_rtd.persistence import PolicyFileError, load_learners, read_document, save_learners
 from mesa_rtd.policies import EpsilonGreedy, Softmax
 from mesa_rtd.td import RULES, TRACE_KINDS, TDLearner
 from models.mjr.agents import Segment
@@ -274,7 +277,7 @@ class MultiJointRobot(mesa.Model):
         self._build_learners()
         self.tip_trail: deque[tuple[float, float]] = deque(maxlen=max(self.deadlock_window, 50))
         self.target = fixed_target if fixed_target is not None else self._draw_target()
-        self._start_episode(first=True)
+        self._start_episode(1, new_target=False)
 
         reporters = {
             column: [_episode_value, [self, name]] for column, name in EPISODE_COLUMNS.items()
@@ -472,12 +475,11 @@ class MultiJointRobot(mesa.Model):
         return self.state_encoder(self, index)
 
     # -------------------------------------------------------------- episodes
-    def _start_episode(self, first: bool = False) -> None:
+    def _start_episode(self, number: int, new_target: bool = True) -> None:
         self.headings[:] = self._initial_headings
         self._update_pose()
-        if self.random_target and not first:
+        if self.random_target and new_target:
             self.target = self._draw_target()
-        number = 1 if first else self.episode.episode + 1
         self.episode = EpisodeStats(episode=number)
         self.episode.final_distance = self.distance_to_target()
         self._episode_start_tip = self.tip
@@ -508,7 +510,7 @@ class MultiJointRobot(mesa.Model):
             self.rtd_error_limit is not None and stats.mean_rtd_error < self.rtd_error_limit
         ):
             self.running = False
-        self._start_episode()
+        self._start_episode(stats.episode + 1)
 
     def step(self) -> None:
         """One time step: act root→terminal, measure, feed back terminal→root."""
@@ -546,6 +548,84 @@ class MultiJointRobot(mesa.Model):
         for agent in self.activation.agents:
             agent.policy = policy
         self.greedy = bool(greedy)
+
+    # ---------------------------------------------------------- saved policies
+    def policy_metadata(self) -> dict[str, Any]:
+        """What a policy file records about this arm, checked when it is loaded again."""
+        graph = self.activation.graph
+        index = {node: i for i, node in enumerate(graph.nodes)}
+        return {
+            "model": f"{type(self).__module__}.{type(self).__qualname__}",
+            "parameters": {
+                "n_segments": self.n_segments,
+                "algorithm": self.algorithm,
+                "alpha": self.alpha,
+                "gamma": self.gamma,
+                "trace_decay": self.trace_decay,
+                "influence_decay": self.influence_decay,
+                "epsilon": self.epsilon,
+                "target": None if self.random_target else list(self.target),
+                "random_target": self.random_target,
+                "grid_size": self.grid_size,
+                "segment_length": self.segment_length,
+                "max_episode_steps": self.max_episode_steps,
+                "max_influence_distance": self.max_influence_distance,
+                "joint_rule": self.joint_rule,
+                "traces": self.traces,
+                "policy": self.policy_name,
+                "temperature": self.temperature,
+            },
+            "state_encoder": repr(self.state_encoder),
+            "reward": repr(self.reward_function),
+            "graph": {
+                "nodes": [repr(node) for node in graph.nodes],
+                "edges": [[index[a], index[b]] for a in graph.nodes for b in graph.successors(a)],
+            },
+            "episodes_trained": self.episode.episode - 1,
+        }
+
+    def save_policy(self, path: str | os.PathLike) -> Path:
+        """Save the learners (values, traces, parameters, influence graph) to a ``.npz`` file.
+
+        The write is atomic: a crash mid-save leaves an older file intact.
+        """
+        return save_learners(
+            path, [agent.learner for agent in self.learners], self.policy_metadata()
+        )
+
+    def load_policy(self, path: str | os.PathLike) -> dict[str, Any]:
+        """Load saved learners into this arm; it then continues from a fresh episode.
+
+        Raises:
+            PolicyFileError: If the file is unreadable, of another format version, or saved from
+                an arm with another n_segments, algorithm, joint rule or state encoding.
+        """
+        document, _ = read_document(path)
+        saved = document["metadata"].get("parameters", {})
+        mine = self.policy_metadata()["parameters"]
+        keys = ("n_segments", "algorithm", "joint_rule")
+        if any(saved.get(k) != mine[k] for k in keys):
+            theirs = ", ".join(f"{k}={saved.get(k)!r}" for k in keys)
+            ours = ", ".join(f"{k}={mine[k]!r}" for k in keys)
+            raise PolicyFileError(f"policy file {path} is for {theirs}; this model has {ours}")
+        metadata = load_learners(path, [agent.learner for agent in self.learners])
+        # The current episode starts over from the initial pose with the loaded learners.
+        self.activation.end_episode()
+        self._start_episode(self.episode.episode, new_target=False)
+        return metadata
+
+    @classmethod
+    def from_policy(cls, path: str | os.PathLike, **overrides: Any) -> MultiJointRobot:
+        """A new arm with the saved parameters (``overrides`` win) and the saved learners."""
+        document, _ = read_document(path)
+        parameters = dict(document["metadata"].get("parameters", {}))
+        if parameters.pop("random_target", False):
+            parameters["target"] = "random"
+        elif parameters.get("target") is not None:
+            parameters["target"] = tuple(parameters["target"])
+        model = cls(**{**parameters, **overrides})
+        model.load_policy(path)
+        return model
 
     @property
     def learners(self) -> list:
