@@ -6,6 +6,7 @@ Every input is checked before any run starts; an error prints one line and exits
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import tomllib
 from collections.abc import Sequence
@@ -13,7 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from batch.report import markdown_table, write_report
-from batch.sweep import PAPER_ALGORITHMS, Sweep, check_output_folder, save, timed_sweep
+from batch.runner import timed_sweep
+from batch.sweep import PAPER_ALGORITHMS, Sweep
 
 #: The default comparison: sized to finish in a few minutes on two cores.
 COMPARE = {"n_segments": (3, 5, 7, 9), "seeds": 8, "episodes": 200}
@@ -64,6 +66,11 @@ def _common(parser: argparse.ArgumentParser, default_out: str) -> None:
     parser.add_argument("--segments", nargs="+", type=int, metavar="N", help="n_segments values")
     parser.add_argument(
         "--overwrite", action="store_true", help="replace what the output folder holds"
+    )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="finish a sweep that was stopped: run only the runs --out does not hold yet",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -119,7 +126,19 @@ def _read_config(path: Path) -> dict[str, Any]:
         raise ValueError(f"--config {path}: not valid TOML ({error})") from None
 
 
+def _stored_sweep(out: Path) -> dict[str, Any]:
+    stored = out / "sweep.json"
+    try:
+        return json.loads(stored.read_text())["sweep"]
+    except (OSError, ValueError, KeyError) as error:
+        raise ValueError(f"--resume: {out} holds no readable sweep.json ({error})") from None
+
+
 def _sweep_from(args: argparse.Namespace, defaults: dict[str, Any]) -> Sweep:
+    grid_options = [args.algorithms, args.segments, args.seeds, args.episodes]
+    grid_options += [getattr(args, "config", None), getattr(args, "param", None) or None]
+    if args.resume and all(option is None for option in grid_options):
+        return Sweep.from_dict(_stored_sweep(args.out))
     description: dict[str, Any] = {"algorithms": PAPER_ALGORITHMS, **defaults}
     if getattr(args, "config", None) is not None:
         description.update(_read_config(args.config))
@@ -138,7 +157,6 @@ def _sweep_from(args: argparse.Namespace, defaults: dict[str, Any]) -> Sweep:
 
 def _run(args: argparse.Namespace, defaults: dict[str, Any], *, report: bool) -> int:
     sweep = _sweep_from(args, defaults)
-    check_output_folder(args.out, overwrite=args.overwrite)
     print(
         f"mesa-rtd: {sweep.n_runs} runs ({len(sweep.algorithms)} algorithms × "
         f"{len(sweep.n_segments)} segment counts × {len(sweep.seeds)} seeds"
@@ -146,8 +164,14 @@ def _run(args: argparse.Namespace, defaults: dict[str, Any], *, report: bool) ->
         f"{args.processes} processes → {args.out}",
         flush=True,
     )
-    frame, seconds = timed_sweep(sweep, processes=args.processes, progress=not args.quiet)
-    save(frame, args.out, sweep, seconds=seconds)
+    frame, seconds = timed_sweep(
+        sweep,
+        processes=args.processes,
+        progress=not args.quiet,
+        out=args.out,
+        resume=args.resume,
+        overwrite=args.overwrite,
+    )
     print(f"mesa-rtd: {len(frame)} rows in {seconds:.1f} s; data in {args.out}")
     if report:
         result = write_report(args.out)

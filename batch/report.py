@@ -14,7 +14,7 @@ import pandas as pd
 
 from batch import analysis
 from batch.figures import write_figures
-from batch.sweep import load
+from batch.store import load
 
 _VERDICT_MARK = {
     "reproduced": "✅ reproduced",

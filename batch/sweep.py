@@ -1,33 +1,20 @@
-"""Parameter sweeps of the arm into a tidy pandas DataFrame.
+"""Sweep definitions: a grid of arm runs, checked before anything runs.
 
-Holds :class:`Sweep`, a grid of algorithms × n_segments × seeds × other model parameters,
-:func:`run_sweep`, which runs it and returns one row per run × episode, and :func:`save` /
-:func:`load` for its Parquet and CSV files.
-
-``mesa.batch_run`` is called in exactly one place, :func:`_execute`, so that another executor
-can take its place without touching the rest.
+Holds :class:`Sweep` (algorithms × n_segments × seeds × other model parameters) and
+:class:`RunSpec`, one run of it. Running them is :mod:`batch.runner`'s business, storing them
+:mod:`batch.store`'s.
 """
 
 from __future__ import annotations
 
 import inspect
 import itertools
-import json
-import os
-import tempfile
-import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any
 
-import mesa
-import pandas as pd
-
-from mesa_rtd import __version__
 from mesa_rtd._validation import check_int
 from models.mjr import ALGORITHMS, MultiJointRobot
-from models.mjr.model import EPISODE_COLUMNS
 
 #: The paper's comparison (§4.2): Joint-RL, the two baselines and RTD with the base rules.
 PAPER_ALGORITHMS = (
@@ -43,8 +30,6 @@ PAPER_ALGORITHMS = (
 _RESERVED = {"algorithm", "n_segments", "max_episodes", "rng"}
 #: Columns identifying a run, first in the tidy frame.
 RUN_COLUMNS = ["run", "algorithm", "n_segments", "seed"]
-#: Files a sweep writes into its output folder.
-DATA_FILES = ("results.parquet", "results.csv", "sweep.json")
 
 
 def _model_parameters() -> dict[str, inspect.Parameter]:
@@ -146,6 +131,18 @@ class Sweep:
         """Number of training runs."""
         return len(self.combinations()) * len(self.seeds)
 
+    def runs(self) -> list[RunSpec]:
+        """Every run, numbered in combination order with the seed fastest."""
+        return [
+            RunSpec(
+                run=index * len(self.seeds) + k,
+                parameters={**combination, "max_episodes": self.episodes},
+                seed=seed,
+            )
+            for index, combination in enumerate(self.combinations())
+            for k, seed in enumerate(self.seeds)
+        ]
+
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready description."""
         description = asdict(self)
@@ -177,144 +174,22 @@ def _as_tuple(name: str, values: Any) -> tuple[Any, ...]:
     return values
 
 
-def _execute(
-    parameters: Mapping[str, Any],
-    seeds: Sequence[int],
-    *,
-    processes: int,
-    max_steps: int,
-    progress: bool,
-) -> list[dict[str, Any]]:
-    """Run every combination of ``parameters`` once per seed (the executor seam)."""
-    return mesa.batch_run(
-        MultiJointRobot,
-        parameters=parameters,
-        rng=list(seeds),
-        number_processes=processes,
-        data_collection_period=1,
-        max_steps=max_steps,
-        display_progress=progress,
-    )
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run of a sweep.
 
-
-def run_sweep(sweep: Sweep, *, processes: int = 1, progress: bool = True) -> pd.DataFrame:
-    """Run a sweep and return one row per run × episode.
-
-    Args:
-        sweep: The grid.
-        processes: Worker processes (results do not depend on it).
-        progress: Show a progress bar.
-
-    Returns:
-        Columns ``run, algorithm, n_segments, seed``, the swept parameters, then the model's
-        episode reporters (``Episode, Steps, Success, Deadlock, MeanRTDError, …``), sorted by
-        run and episode. ``run`` numbers the runs in :meth:`Sweep.combinations` order, seed
-        fastest.
+    Attributes:
+        run: Its number within the sweep.
+        parameters: Model keyword parameters (one value each), ``max_episodes`` included.
+        seed: The model's ``rng``.
     """
-    sweep.validate()
-    processes = check_int("processes", processes, low=1)
-    parameters: dict[str, Any] = {
-        "algorithm": list(sweep.algorithms),
-        "n_segments": list(sweep.n_segments),
-        "max_episodes": sweep.episodes,
-        **{name: list(values) for name, values in sweep.parameters.items()},
-    }
-    # The model stops itself after max_episodes; batch_run's step cap must never cut a run short.
-    episode_steps = max(sweep.parameters.get("max_episode_steps", (1000,)))
-    rows = _execute(
-        parameters,
-        sweep.seeds,
-        processes=processes,
-        max_steps=sweep.episodes * episode_steps + 1,
-        progress=progress,
-    )
-    return _tidy(pd.DataFrame(rows), sweep)
 
+    run: int
+    parameters: Mapping[str, Any]
+    seed: int
 
-def _tidy(frame: pd.DataFrame, sweep: Sweep) -> pd.DataFrame:
-    frame = frame.rename(columns={"rng": "seed"})
-    swept = list(sweep.parameters)
-    # A stable run number: combination order, then seed; independent of batch_run's scheduling.
-    order = {
-        tuple(combination.values()): index for index, combination in enumerate(sweep.combinations())
-    }
-    seed_index = {seed: i for i, seed in enumerate(sweep.seeds)}
-    keys = zip(*(frame[c] for c in ["algorithm", "n_segments", *swept]), strict=True)
-    frame["run"] = [
-        order[key] * len(sweep.seeds) + seed_index[seed]
-        for key, seed in zip(keys, frame["seed"], strict=True)
-    ]
-    frame = frame[[*RUN_COLUMNS, *swept, *EPISODE_COLUMNS]]
-    frame = frame.sort_values(["run", "Episode"], kind="stable").reset_index(drop=True)
-    return frame.astype({"Success": bool, "Deadlock": bool})
-
-
-def _atomic_write(path: Path, write) -> None:
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(handle)
-    try:
-        write(temporary)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-
-
-def check_output_folder(out: Path, *, overwrite: bool = False) -> None:
-    """Refuse an output folder that already holds files, unless ``overwrite``.
-
-    Raises:
-        ValueError: If ``out`` is a file, or a folder with content and ``overwrite`` is false.
-    """
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out} is a file, not a folder")
-    if out.is_dir() and any(out.iterdir()) and not overwrite:
-        held = ", ".join(sorted(p.name for p in out.iterdir())[:5])
-        raise ValueError(
-            f"--out {out} already holds files ({held}); choose another folder or pass --overwrite"
-        )
-
-
-def save(frame: pd.DataFrame, out: Path, sweep: Sweep, *, seconds: float) -> None:
-    """Write ``results.parquet``, ``results.csv`` and ``sweep.json`` into ``out`` atomically."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    _atomic_write(out / "results.parquet", lambda p: frame.to_parquet(p, index=False))
-    _atomic_write(out / "results.csv", lambda p: frame.to_csv(p, index=False))
-    meta = {
-        "sweep": sweep.to_dict(),
-        "runs": sweep.n_runs,
-        "rows": len(frame),
-        "wall_seconds": round(seconds, 3),
-        "mesa_rtd": __version__,
-        "mesa": mesa.__version__,
-    }
-    _atomic_write(out / "sweep.json", lambda p: Path(p).write_text(json.dumps(meta, indent=2)))
-
-
-def load(folder: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
-    """Read a saved sweep: its frame and its ``sweep.json`` description.
-
-    Raises:
-        ValueError: If the folder has no readable results.
-    """
-    folder = Path(folder)
-    data = folder / "results.parquet"
-    if not data.is_file():
-        raise ValueError(f"{folder} holds no results.parquet: is it the --out of a sweep?")
-    try:
-        frame = pd.read_parquet(data)
-        meta = json.loads((folder / "sweep.json").read_text())
-    except (OSError, ValueError) as error:
-        raise ValueError(f"{folder}: cannot read the saved sweep ({error})") from None
-    return frame, meta
-
-
-def timed_sweep(
-    sweep: Sweep, *, processes: int = 1, progress: bool = True
-) -> tuple[pd.DataFrame, float]:
-    """:func:`run_sweep` and its wall time in seconds."""
-    start = time.perf_counter()
-    frame = run_sweep(sweep, processes=processes, progress=progress)
-    return frame, time.perf_counter() - start
+    @property
+    def max_steps(self) -> int:
+        """A step cap the run never reaches: the model stops itself after ``max_episodes``."""
+        episode_steps = self.parameters.get("max_episode_steps", 1000)
+        return self.parameters["max_episodes"] * episode_steps + 1

@@ -4,8 +4,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from batch import analysis, sweep
-from batch.sweep import Sweep, load, run_sweep, save
+from batch import analysis, runner
+from batch.runner import run_sweep
+from batch.store import load
+from batch.sweep import Sweep
 
 SMALL = {
     "algorithms": ["rtd-q", "jal"],
@@ -51,14 +53,16 @@ def test_columns_and_one_row_per_run_and_episode(small_frame):
 
 
 def test_parquet_round_trip(small_frame, tmp_path):
-    save(small_frame, tmp_path, Sweep.create(**SMALL), seconds=1.0)
+    stored = run_sweep(Sweep.create(**SMALL), out=tmp_path, progress=False)
+    pd.testing.assert_frame_equal(stored, small_frame, check_exact=True)
     frame, meta = load(tmp_path)
     pd.testing.assert_frame_equal(frame, small_frame, check_exact=True)
     assert meta["rows"] == len(small_frame)
     assert meta["sweep"]["algorithms"] == ["rtd-q", "jal"]
     csv = pd.read_csv(tmp_path / "results.csv")
     assert len(csv) == len(small_frame)
-    assert not list(tmp_path.glob(".*.tmp"))  # atomic writes leave no temporaries
+    assert len(list((tmp_path / "runs").glob("run-*.parquet"))) == 8
+    assert not list(tmp_path.rglob(".*.tmp"))  # atomic writes leave no temporaries
 
 
 def test_same_seeds_same_table_whatever_the_processes(small_frame):
@@ -87,7 +91,7 @@ def test_bad_sweeps_are_refused_before_any_run(monkeypatch, change, match):
     def no_run(*args, **kwargs):
         raise AssertionError("a run started")
 
-    monkeypatch.setattr(sweep, "_execute", no_run)
+    monkeypatch.setattr(runner, "execute_run", no_run)
     with pytest.raises((ValueError, TypeError), match=match):
         run_sweep(Sweep.create(**{**SMALL, **change}), progress=False)
 

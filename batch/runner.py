@@ -1,0 +1,113 @@
+"""Running sweeps: each run through ``mesa.batch_run``, the runs spread over processes.
+
+Holds :func:`run_sweep` and :func:`execute_run`. ``mesa.batch_run`` is called in exactly one
+place, :func:`execute_run`, for one run at a time, so that another executor (Mesa 4's, a cluster)
+can take its place and so that every finished run can be stored at once.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import time
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+import mesa
+import pandas as pd
+from tqdm.auto import tqdm
+
+from batch.store import SweepFolder
+from batch.sweep import RUN_COLUMNS, RunSpec, Sweep
+from mesa_rtd._validation import check_int
+from models.mjr import MultiJointRobot
+from models.mjr.model import EPISODE_COLUMNS
+
+
+def execute_run(spec: RunSpec) -> tuple[int, pd.DataFrame]:
+    """One run's rows (one per episode), tidy: run columns, swept parameters, reporters."""
+    rows = mesa.batch_run(
+        MultiJointRobot,
+        parameters=dict(spec.parameters),
+        rng=[spec.seed],
+        number_processes=1,
+        data_collection_period=1,
+        max_steps=spec.max_steps,
+        display_progress=False,
+    )
+    frame = pd.DataFrame(rows)
+    frame["run"] = spec.run
+    frame["seed"] = spec.seed
+    swept = [
+        name for name in spec.parameters if name not in ("algorithm", "n_segments", "max_episodes")
+    ]
+    frame = frame[[*RUN_COLUMNS, *swept, *EPISODE_COLUMNS]]
+    return spec.run, frame.astype({"Success": bool, "Deadlock": bool})
+
+
+def _local(specs: list[RunSpec], processes: int) -> Iterator[tuple[int, pd.DataFrame]]:
+    if processes == 1 or len(specs) <= 1:
+        yield from map(execute_run, specs)
+        return
+    # spawn, as mesa.batch_run does: workers start clean whatever the parent imported.
+    with multiprocessing.get_context("spawn").Pool(processes) as pool:
+        yield from pool.imap_unordered(execute_run, specs)
+
+
+def run_sweep(
+    sweep: Sweep,
+    *,
+    processes: int = 1,
+    progress: bool = True,
+    out: Path | None = None,
+    resume: bool = False,
+    overwrite: bool = False,
+) -> pd.DataFrame:
+    """Run a sweep and return one row per run × episode.
+
+    Args:
+        sweep: The grid.
+        processes: Worker processes (results do not depend on it).
+        progress: Show a progress bar.
+        out: Store every finished run in this folder as it finishes (see :mod:`batch.store`),
+            and the final tables at the end.
+        resume: With ``out``: run only the runs the folder does not hold yet.
+        overwrite: With ``out``: replace what the folder holds.
+
+    Returns:
+        Columns ``run, algorithm, n_segments, seed``, the swept parameters, then the model's
+        episode reporters (``Episode, Steps, Success, Deadlock, MeanRTDError, …``), sorted by
+        run and episode. ``run`` numbers the runs in :meth:`Sweep.runs` order.
+    """
+    sweep.validate()
+    processes = check_int("processes", processes, low=1)
+    specs = sweep.runs()
+    if out is None:
+        frames = [frame for _, frame in _progress(_local(specs, processes), len(specs), progress)]
+        return _combine(frames)
+    start = time.perf_counter()
+    with SweepFolder(out, sweep, resume=resume, overwrite=overwrite) as folder:
+        done = folder.done()
+        todo = [spec for spec in specs if spec.run not in done]
+        if progress and done:
+            print(f"mesa-rtd: {len(done)} of {len(specs)} runs already done; running {len(todo)}")
+        for run, frame in _progress(_local(todo, processes), len(todo), progress):
+            folder.write_run(run, frame)
+        frame = folder.read_runs()
+        folder.finish(frame, seconds=time.perf_counter() - start, ran=len(todo))
+    return frame
+
+
+def _progress(results: Iterable, total: int, show: bool) -> Iterable:
+    return tqdm(results, total=total, disable=not show, unit="run")
+
+
+def _combine(frames: list[pd.DataFrame]) -> pd.DataFrame:
+    frame = pd.concat(frames, ignore_index=True)
+    return frame.sort_values(["run", "Episode"], kind="stable").reset_index(drop=True)
+
+
+def timed_sweep(sweep: Sweep, **kwargs) -> tuple[pd.DataFrame, float]:
+    """:func:`run_sweep` and its wall time in seconds."""
+    start = time.perf_counter()
+    frame = run_sweep(sweep, **kwargs)
+    return frame, time.perf_counter() - start
