@@ -28,11 +28,11 @@ def check_influence_decay(influence_decay: float) -> float:
     return check_real("influence_decay", influence_decay, low=0.0, high=1.0)
 
 
-def check_max_distance(max_distance: int | None) -> int | None:
+def check_max_distance(max_distance: int | None, name: str = "max_distance") -> int | None:
     """Validate an influence-distance limit: ``None`` (no limit) or an integer ≥ 0."""
     if max_distance is None:
         return None
-    return check_int("max_distance", max_distance, low=0)
+    return check_int(name, max_distance, low=0)
 
 
 class InfluenceGraph:

@@ -107,11 +107,7 @@ class TDLearner:
         self.action: int | None = None
         self.greedy = True
         self._traces = values.new_traces()
-        self._value: float | None = None
-        self._current_step = 0.0
-        self._trace_step = 0.0
-        self._abs_error = 0.0
-        self._weight = 0.0
+        self._reset_step()
         self.last_error = 0.0
 
     # ------------------------------------------------------------------ hooks
@@ -155,11 +151,7 @@ class TDLearner:
         self.state = state
         self.action = action
         self.greedy = greedy
-        self._value = None
-        self._current_step = 0.0
-        self._trace_step = 0.0
-        self._abs_error = 0.0
-        self._weight = 0.0
+        self._reset_step()
 
     def receive(self, feedback: Feedback, weight: float = 1.0) -> float:
         """Take one message for the current pair; it is applied by :meth:`learn`.
@@ -177,7 +169,9 @@ class TDLearner:
             value = self._value = self.values.get(self.state, self.action)
         next_value = self.next_value(feedback)
         error = self.td_error(feedback.reward, next_value, value)
-        step = weight * self.step_size(error) * error
+        rate = weight * self.step_size(error)
+        self._rate += rate
+        step = rate * error
         self._current_step += step
         if self._traces:
             trace_error = self.trace_error(feedback, next_value, error)
@@ -198,20 +192,31 @@ class TDLearner:
         if self._weight == 0.0:
             self.last_error = 0.0
             return 0.0
-        if self._trace_step != 0.0:
-            self._traces.apply(self.values, self._trace_step)
-        self.values.add(self.state, self.action, self._current_step)
+        current_step, trace_step = self._current_step, self._trace_step
+        gain = self._rate * (1.0 + self._traces.get(self.state, self.action))
+        if gain > 1.0:
+            # Past a gain of 1 the step overshoots Q(s_t, a_t)'s targets, and repeated overshoots
+            # grow without bound (alpha near 1 with several messages, or a pair revisited under
+            # accumulating traces): scale the step back to the largest that does not overshoot.
+            current_step /= gain
+            trace_step /= gain
+        if trace_step != 0.0:
+            self._traces.apply(self.values, trace_step)
+        self.values.add(self.state, self.action, current_step)
         self.last_error = self._abs_error / self._weight
-        self._value = None
-        self._current_step = self._trace_step = self._abs_error = self._weight = 0.0
+        self._reset_step()
         return self.last_error
+
+    def _reset_step(self) -> None:
+        self._value: float | None = None
+        self._current_step = self._trace_step = self._abs_error = self._weight = self._rate = 0.0
 
     def end_episode(self) -> None:
         """Forget the traces and the current pair: the next episode starts afresh."""
         self._traces.clear()
         self.state = None
         self.action = None
-        self._current_step = self._trace_step = self._abs_error = self._weight = 0.0
+        self._reset_step()
 
     def restore(
         self,
@@ -232,8 +237,7 @@ class TDLearner:
         self.values = values
         self._traces = traces
         self.state, self.action, self.greedy = (None, None, True) if current is None else current
-        self._value = None
-        self._current_step = self._trace_step = self._abs_error = self._weight = 0.0
+        self._reset_step()
 
     # -------------------------------------------------------------- queries
     def current_feedback(self, reward: float) -> Feedback:

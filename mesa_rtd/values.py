@@ -228,6 +228,9 @@ class Traces(Protocol):
     def set(self, state: Hashable, action: int, value: float) -> None:
         """e(state, action) = value (restoring saved traces)."""
 
+    def get(self, state: Hashable, action: int) -> float:
+        """e(state, action)."""
+
     def apply(self, values: ActionValues, step: float) -> None:
         """Q(s, a) += step · e(s, a) for every pair."""
 
@@ -269,6 +272,9 @@ class DenseTraces:
     def set(self, state: int, action: int, value: float) -> None:  # noqa: D102
         self.array[state, action] = value
         self._any = self._any or value != 0.0
+
+    def get(self, state: int, action: int) -> float:  # noqa: D102
+        return float(self.array[state, action]) if self._any else 0.0
 
     def apply(self, values: DenseQTable, step: float) -> None:  # noqa: D102
         values.array += step * self.array
@@ -312,6 +318,9 @@ class SparseTraces:
             self._traces[(state, action)] = value
         else:
             self.discard(state, action)
+
+    def get(self, state: Hashable, action: int) -> float:  # noqa: D102
+        return self._traces.get((state, action), 0.0)
 
     def apply(self, values: ActionValues, step: float) -> None:  # noqa: D102
         add = values.add

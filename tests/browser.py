@@ -76,6 +76,8 @@ SOLARA_ENV = {
     "PYTHONUNBUFFERED": "1",
 }
 
+QUIET_WARNINGS = "ignore:Cookies with samesite=none require https:UserWarning"
+
 # Printed by solara's CDN proxy when an asset is not in the local cache.
 CDN_MISS_MARKER = "Could not load URL"
 
@@ -226,6 +228,10 @@ def solara_server(
         *extra_args,
     ]
     child_env = {**os.environ, **SOLARA_ENV, **(env or {})}
+    # solara warns on every page load that http://127.0.0.1 gets a samesite=lax cookie
+    child_env["PYTHONWARNINGS"] = ",".join(
+        w for w in (os.environ.get("PYTHONWARNINGS", ""), QUIET_WARNINGS) if w
+    )
     # models/ and mesa_rtd/ importable even without the editable install
     child_env["PYTHONPATH"] = os.pathsep.join(
         p for p in (str(REPO_ROOT), os.environ.get("PYTHONPATH", "")) if p

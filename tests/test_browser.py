@@ -10,12 +10,17 @@ from __future__ import annotations
 import io
 import os
 import re
+import time
 
 import pytest
 from browser import chromium_page, require_chromium, solara_server
 
 APP = os.environ.get("BROWSER_TEST_APP", "models/mjr/app.py")
 STEPS = 3
+RENDER_TIMEOUT = 40.0  # s, first render (Mesa import + model construction included)
+ERROR_GRACE = 3.0  # s, waited after the first JavaScript exception before giving up
+STEP_TIMEOUT_MS = 15_000  # per Step click, for the page to show the new model time
+MIN_CHANGED = 0.002  # fraction of the drawing's pixels that must differ after the steps
 
 # SolaraViz's own widgets (mesa 3.5: ModelController / SimulatorController, ShowSteps,
 # ComponentsView's GridDraggable with one grid item per component).
@@ -52,6 +57,34 @@ def _wait_until_drawn(drawing) -> None:
     expect(drawing).not_to_have_js_property("naturalWidth", 0)
 
 
+def _wait_rendered(page, log, parts: dict, timeout: float = RENDER_TIMEOUT) -> list[str]:
+    """Wait until every locator in ``parts`` is visible; names of those that are not.
+
+    Gives up early, a grace period after the first JavaScript exception, since a page
+    that threw while loading (a missing asset, Mesa #3806) will not render any further.
+    """
+    deadline = time.monotonic() + timeout
+    give_up = deadline
+    while True:
+        missing = [name for name, loc in parts.items() if not loc.is_visible()]
+        now = time.monotonic()
+        if not missing or now > min(deadline, give_up):
+            return missing
+        if log.page_errors and give_up == deadline:
+            give_up = now + ERROR_GRACE
+        page.wait_for_timeout(250)
+
+
+def _eventually(condition, timeout_ms: float = STEP_TIMEOUT_MS) -> bool:
+    """Poll ``condition`` until it is true (True) or ``timeout_ms`` has passed (False)."""
+    deadline = time.monotonic() + timeout_ms / 1000
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.1)
+    return True
+
+
 @pytest.mark.browser
 def test_solaraviz_step_redraws_the_arm(tmp_path):
     exe = require_chromium()  # skips (or, under CI=true, fails) before importing playwright
@@ -59,52 +92,56 @@ def test_solaraviz_step_redraws_the_arm(tmp_path):
 
     with solara_server(APP) as server, chromium_page(exe) as (page, log):
 
-        def report(what: str) -> str:
-            return (
-                f"{what}\n{HINT}\n--- browser problems ---\n"
+        def fail(what: str, hint: bool = False) -> None:
+            page.screenshot(path=tmp_path / "page-at-failure.png", full_page=True)
+            pytest.fail(
+                f"{what}\n"
+                + (f"{HINT}\n" if hint else "")
+                + f"screenshots: {tmp_path}\n--- browser problems ---\n"
                 + "\n".join(log.problems() or ["(none)"])
-                + "\n--- browser console ---\n"
+                + "\n--- browser console (last 40) ---\n"
                 + "\n".join(log.console[-40:] or ["(none)"])
-                + f"\n--- server output ---\n{server.output()[-6000:]}"
+                + f"\n--- server output (last 6000 chars) ---\n{server.output()[-6000:]}",
+                pytrace=False,
             )
 
         page.goto(server.url, wait_until="domcontentloaded")
         step = page.get_by_role(STEP_BUTTON[0], name=STEP_BUTTON[1], exact=True)
         time_text = page.get_by_text(TIME_TEXT).first
         drawing = page.locator(DRAWING).first
-        try:
-            step.wait_for(state="visible", timeout=30_000)
-            time_text.wait_for(state="visible")
-            _wait_until_drawn(drawing)
-        except Exception as exc:
-            page.screenshot(path=tmp_path / "not-rendered.png", full_page=True)
-            pytest.fail(report(f"SolaraViz did not render: {exc}"), pytrace=False)
+        parts = {"Step button": step, "Time text": time_text, "arm drawing": drawing}
+        missing = _wait_rendered(page, log, parts)
+        if missing:
+            fail(f"SolaraViz did not render: {', '.join(missing)} not shown", hint=True)
+        _wait_until_drawn(drawing)
 
         page.screenshot(path=tmp_path / "page-before.png", full_page=True)
         before = drawing.screenshot(path=tmp_path / "arm-before.png")
-        first_src = drawing.get_attribute("src")
+        first_src = drawing.get_attribute("src") or ""
 
-        for _ in range(STEPS):
+        for i in range(STEPS):
             shown = time_text.inner_text()
             expect(step).to_be_enabled()
             step.click()
             # re-rendered: ShowSteps shows the new model time
-            expect(time_text).not_to_have_text(shown, timeout=15_000)
+            if not _eventually(lambda shown=shown: time_text.inner_text() != shown):
+                fail(f"click {i + 1} on Step did not re-render the page (still {shown!r})")
 
-        # the drawing is a new image (FigureMatplotlib sends new PNG bytes)
-        expect(drawing).not_to_have_attribute("src", first_src or "", timeout=15_000)
+        # FigureMatplotlib sends new PNG bytes: the <img> gets a new blob: URL
+        if not _eventually(lambda: (drawing.get_attribute("src") or "") != first_src):
+            fail(f"the arm drawing was not redrawn after {STEPS} steps (same image source)")
         _wait_until_drawn(drawing)
         page.wait_for_timeout(300)  # let the last frame settle
         after = drawing.screenshot(path=tmp_path / "arm-after.png")
         page.screenshot(path=tmp_path / "page-after.png", full_page=True)
 
+        if log.problems():
+            fail("the page logged errors or reached beyond 127.0.0.1", hint=True)
+        if server.cdn_misses():
+            fail("solara's CDN proxy could not serve assets from the local cache", hint=True)
         changed = _png_difference(before, after)
-        assert changed > 0.002, report(
-            f"the arm drawing did not change after {STEPS} steps "
-            f"({changed:.4%} of pixels differ; screenshots in {tmp_path})"
-        )
-        assert not log.problems(), report("the page logged problems")
-        assert not server.cdn_misses(), report(
-            "solara's CDN proxy missed assets (served nothing from the network, but the page "
-            "is incomplete):\n" + "\n".join(server.cdn_misses())
-        )
+        if changed <= MIN_CHANGED:
+            fail(
+                f"the arm drawing looks the same after {STEPS} steps "
+                f"({changed:.3%} of its pixels differ, need > {MIN_CHANGED:.1%})"
+            )

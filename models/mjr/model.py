@@ -219,7 +219,10 @@ class MultiJointRobot(mesa.Model):
         self.influence_decay = check_influence_decay(influence_decay)
         self.epsilon = check_real("epsilon", epsilon, low=0.0, high=1.0)
         self.grid_size = check_int("grid_size", grid_size, low=2)
-        self.segment_length = check_real("segment_length", segment_length, low=0.0, low_open=True)
+        # Bounded so that the world's coordinates stay far from overflow.
+        self.segment_length = check_real(
+            "segment_length", segment_length, low=0.0, high=1e6, low_open=True
+        )
         self.max_episode_steps = check_int("max_episode_steps", max_episode_steps, low=1)
         self.max_episodes = check_int("max_episodes", max_episodes, low=1)
         self.rtd_error_limit = (
@@ -227,7 +230,9 @@ class MultiJointRobot(mesa.Model):
             if rtd_error_limit is None
             else check_real("rtd_error_limit", rtd_error_limit, low=0.0)
         )
-        self.max_influence_distance = check_max_distance(max_influence_distance)
+        self.max_influence_distance = check_max_distance(
+            max_influence_distance, "max_influence_distance"
+        )
         self.joint_rule = check_choice("joint_rule", joint_rule, RULES)
         self.traces = check_choice("traces", traces, TRACE_KINDS)
         self.policy_name = check_choice("policy", policy, POLICIES)
@@ -258,8 +263,13 @@ class MultiJointRobot(mesa.Model):
         self.pivot = forward_kinematics(self.base, self._initial_headings[:1], self.segment_length)[
             1
         ]
-        self.random_target = target == "random"
+        self.random_target = isinstance(target, str) and target == "random"
         fixed_target = None if self.random_target else self._check_target(target)
+        if self.random_target and not self._other_cell_reachable():
+            raise ValueError(
+                f"target='random' needs a reachable cell other than the start cell; with "
+                f"grid_size={self.grid_size} the {self.n_segments}-segment arm has none"
+            )
 
         super().__init__(rng=rng)
 
@@ -340,6 +350,15 @@ class MultiJointRobot(mesa.Model):
                     return True
         return False
 
+    def _other_cell_reachable(self) -> bool:
+        start = self.grid.cell_of(*self._initial_tip())
+        for turn in range(TURN):
+            headings = [ROOT_HEADING] + [(ROOT_HEADING + turn) % TURN] * (self.n_segments - 1)
+            tip = forward_kinematics(self.base, headings, self.segment_length)[-1]
+            if self.grid.cell_of(*tip) != start:
+                return True
+        return False
+
     def _draw_target(self) -> tuple[int, int]:
         """A random reachable cell: the tip's cell in a random pose, not the start cell."""
         start = self.grid.cell_of(*self._initial_tip())
@@ -352,6 +371,8 @@ class MultiJointRobot(mesa.Model):
             )
             if cell != start:
                 return cell
+        # Unreachable in practice: construction checked that other cells are reachable, and a
+        # random pose lands outside the start cell far more often than once in 1000 draws.
         raise RuntimeError("could not draw a random target away from the start cell")
 
     def _initial_tip(self) -> tuple[float, float]:
