@@ -87,6 +87,7 @@ def per_run(frame: pd.DataFrame, *, max_episode_steps: int = 1000) -> pd.DataFra
             convergence_episode=converged_at if converged_at is not None else episodes + 1,
             deadlock_rate=float(run["Deadlock"].mean()),
             deadlocked=converged_at is None and final_deadlocks >= 0.5,
+            first_rtd_error=float(run.head(min(10, episodes))["MeanRTDError"].mean()),
             final_rtd_error=float(tail["MeanRTDError"].mean()),
             straightness=float(straight.mean()) if len(won) else math.nan,
             root_rotation=float(won["RootRotation"].mean()) if len(won) else math.nan,
@@ -210,7 +211,33 @@ def claim_faster_than_jal(runs: pd.DataFrame) -> Claim:
         "Holds for a pair (RTD variant, n) when its median episodes-to-convergence is at most "
         "half of JAL's (non-converged runs censored at episodes + 1) and p < 0.05."
     )
-    return Claim("a", statement, verdict, rule + "\n\n" + "\n".join(f"- {x}" for x in lines))
+    return Claim(
+        "a",
+        statement,
+        verdict,
+        rule + "\n\n" + "\n".join(f"- {x}" for x in lines) + "\n\n" + _rtd_error_trend(runs),
+    )
+
+
+def _rtd_error_trend(runs: pd.DataFrame) -> str:
+    """Say whether the paper's Fig. 8 quantity, the mean RTD error, falls with learning."""
+    lines = [
+        "The paper judges convergence by the mean RTD error (its Fig. 8). Mean |RTD error| per "
+        "agent and step, first 10 episodes → final window, over all runs of each algorithm:",
+        "",
+    ]
+    for algorithm, group in runs.groupby("algorithm"):
+        first = mean_ci(group["first_rtd_error"], 0.0)
+        final = mean_ci(group["final_rtd_error"], 0.0)
+        trend = (
+            "falls"
+            if final[2] < first[1]
+            else "rises"
+            if final[1] > first[2]
+            else "no clear change"
+        )
+        lines.append(f"- {algorithm}: {_fmt(first, 3)} → {_fmt(final, 3)} ({trend})")
+    return "\n".join(lines)
 
 
 def claim_deadlock_share(runs: pd.DataFrame) -> Claim:

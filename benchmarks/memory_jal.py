@@ -23,13 +23,13 @@ def main() -> None:
     parser.add_argument("--segments", type=int, default=8)
     parser.add_argument("--steps", type=int, default=1_000_000)
     args = parser.parse_args()
-    arm = MultiJointRobot(
-        n_segments=args.segments, algorithm="jal", rng=0, max_episodes=10**9
-    )
+    arm = MultiJointRobot(n_segments=args.segments, algorithm="jal", rng=0, max_episodes=10**9)
     table = arm.joint_agent.learner.values
     start = time.perf_counter()
-    print(f"{'steps':>9} {'peak MiB':>9} {'states':>9} {'pairs':>9} {'episodes':>9} "
-          f"{'trail':>6} {'events':>7} {'traces':>7}")
+    print(
+        f"{'steps':>9} {'peak MiB':>9} {'states':>9} {'pairs':>9} {'episodes':>9} "
+        f"{'trail':>6} {'events':>7} {'traces':>7}"
+    )
     for block in range(10):
         for _ in range(args.steps // 10):
             arm.step()

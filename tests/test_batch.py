@@ -129,6 +129,8 @@ def _runs(algorithm, n, convergence, converged, **extra):
         "deadlock_rate": 0.0,
         "straightness": 1.5,
         "root_rotation": 100.0,
+        "first_rtd_error": 0.5,
+        "final_rtd_error": 0.25,
         **extra,
     }
 
@@ -138,6 +140,7 @@ def test_claim_a_verdicts_follow_the_numbers():
     slow = [_runs("jal", 5, 201, False) for _ in range(6)]
     claim = analysis.claim_faster_than_jal(pd.DataFrame(fast + slow))
     assert claim.verdict == "reproduced"
+    assert "- rtd-q: 0.500 [0.500, 0.500] → 0.250 [0.250, 0.250] (falls)" in claim.evidence
     same = [_runs("rtd-q", 5, 201, False) for _ in range(6)]
     assert analysis.claim_faster_than_jal(pd.DataFrame(same + slow)).verdict == "not reproduced"
     assert analysis.claim_faster_than_jal(pd.DataFrame(fast)).verdict == "not tested"

@@ -3,7 +3,8 @@
 Holds the page (:data:`page`), its components — :func:`ArmView`, :func:`LearningPlots`,
 :func:`TrainingPanel` — and the pure drawing functions behind them, :func:`draw_arm` and
 :func:`draw_learning`. Figures are matplotlib, drawn anew each render (moving lines need that;
-``SpaceRenderer.post_process`` runs once), so the page needs no CDN assets.
+``SpaceRenderer.post_process`` runs once) and sent as PNG, so they need no chart library from a
+CDN; Solara's own front end is served locally by the ``solara-assets`` package.
 """
 
 from __future__ import annotations
