@@ -44,6 +44,7 @@ from models.mjr.world import (
     LinkOrientation,
     TargetGrid,
     forward_kinematics,
+    point_distance,
 )
 
 
@@ -473,7 +474,7 @@ class MultiJointRobot(mesa.Model):
         """Distance from ``point`` (default: the tip) to the target cell's centre."""
         x, y = self.tip if point is None else point
         cx, cy = self.grid.center(self.target)
-        return math.hypot(x - cx, y - cy)
+        return point_distance(x, y, cx, cy)
 
     def reward_without(self, index: int) -> float:
         """The reward this step would have given had segment ``index`` not rotated.
@@ -515,7 +516,7 @@ class MultiJointRobot(mesa.Model):
         trail = list(self.tip_trail)[-self.deadlock_window :]
         mean_x = sum(p[0] for p in trail) / len(trail)
         mean_y = sum(p[1] for p in trail) / len(trail)
-        spread = max(math.hypot(x - mean_x, y - mean_y) for x, y in trail)
+        spread = max(point_distance(x, y, mean_x, mean_y) for x, y in trail)
         return spread < self.grid.cell_size
 
     def _finish_episode(self, reached: bool) -> None:
@@ -523,7 +524,7 @@ class MultiJointRobot(mesa.Model):
         stats.success = reached
         stats.deadlock = not reached and self._is_deadlock()
         start = self._episode_start_tip
-        stats.straight_distance = math.hypot(self.tip[0] - start[0], self.tip[1] - start[1])
+        stats.straight_distance = point_distance(*start, *self.tip)
         self.last_episode = stats
         self.datacollector.collect(self)
         self.activation.end_episode()
@@ -549,7 +550,7 @@ class MultiJointRobot(mesa.Model):
         stats.rtd_error_sum += self.activation.feed_back(reward, terminal=reached)
         stats.steps += 1
         stats.final_distance = distance
-        stats.path_length += math.hypot(tip[0] - previous_tip[0], tip[1] - previous_tip[1])
+        stats.path_length += point_distance(*previous_tip, *tip)
         self.tip_trail.append(tip)
         if reached or stats.steps >= self.max_episode_steps:
             self._finish_episode(reached)

@@ -28,6 +28,17 @@ _COS = tuple(math.cos(math.radians(k * STEP_DEGREES)) for k in range(TURN))
 _SIN = tuple(math.sin(math.radians(k * STEP_DEGREES)) for k in range(TURN))
 
 
+def point_distance(x0: float, y0: float, x1: float, y1: float) -> float:
+    """Euclidean distance between two points.
+
+    The square root of the sum of squares rather than ``math.hypot``: CPython's hypot is an
+    algorithm of its own, while this formula is rounded the same way in every IEEE
+    implementation, so a compiled engine reproduces it bit for bit.
+    """
+    dx, dy = x1 - x0, y1 - y0
+    return math.sqrt(dx * dx + dy * dy)
+
+
 def forward_kinematics(
     base: tuple[float, float], headings: Sequence[int], segment_length: float
 ) -> list[tuple[float, float]]:
@@ -82,8 +93,10 @@ class TargetGrid:
         x0, y0 = cell[0] * self.cell_size, cell[1] * self.cell_size
         x1, y1 = x0 + self.cell_size, y0 + self.cell_size
         px, py = point
-        near = math.hypot(max(x0 - px, 0.0, px - x1), max(y0 - py, 0.0, py - y1))
-        far = math.hypot(max(abs(px - x0), abs(px - x1)), max(abs(py - y0), abs(py - y1)))
+        near = point_distance(0.0, 0.0, max(x0 - px, 0.0, px - x1), max(y0 - py, 0.0, py - y1))
+        far = point_distance(
+            0.0, 0.0, max(abs(px - x0), abs(px - x1)), max(abs(py - y0), abs(py - y1))
+        )
         return near, far
 
 
