@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from batch.executors import EXECUTORS, make_executor
 from batch.report import markdown_table, write_report
 from batch.runner import timed_sweep
 from batch.sweep import PAPER_ALGORITHMS, Sweep
@@ -73,6 +74,18 @@ def _common(parser: argparse.ArgumentParser, default_out: str) -> None:
         help="finish a sweep that was stopped: run only the runs --out does not hold yet",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default="local",
+        help="where runs execute: local processes (default), a Dask cluster, or Ray",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="a running cluster to use (dask: tcp://host:8786; ray: host:port); without it "
+        "--executor dask/ray starts one on this machine with --processes workers",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -157,16 +170,17 @@ def _sweep_from(args: argparse.Namespace, defaults: dict[str, Any]) -> Sweep:
 
 def _run(args: argparse.Namespace, defaults: dict[str, Any], *, report: bool) -> int:
     sweep = _sweep_from(args, defaults)
+    executor = make_executor(args.executor, processes=args.processes, address=args.scheduler)
     print(
         f"mesa-rtd: {sweep.n_runs} runs ({len(sweep.algorithms)} algorithms × "
         f"{len(sweep.n_segments)} segment counts × {len(sweep.seeds)} seeds"
         f"{' × parameters' if sweep.parameters else ''}), {sweep.episodes} episodes each, "
-        f"{args.processes} processes → {args.out}",
+        f"{args.processes} {args.executor} workers → {args.out}",
         flush=True,
     )
     frame, seconds = timed_sweep(
         sweep,
-        processes=args.processes,
+        executor=executor,
         progress=not args.quiet,
         out=args.out,
         resume=args.resume,

@@ -1,21 +1,22 @@
-"""Running sweeps: each run through ``mesa.batch_run``, the runs spread over processes.
+"""Running sweeps: each run through ``mesa.batch_run``, the runs spread by an executor.
 
 Holds :func:`run_sweep` and :func:`execute_run`. ``mesa.batch_run`` is called in exactly one
-place, :func:`execute_run`, for one run at a time, so that another executor (Mesa 4's, a cluster)
-can take its place and so that every finished run can be stored at once.
+place, :func:`execute_run`, for one run at a time, so that Mesa 4's replacement can take its
+place and so that every finished run can be stored at once, whichever executor
+(:mod:`batch.executors`: local processes, Dask, Ray) ran it.
 """
 
 from __future__ import annotations
 
-import multiprocessing
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from pathlib import Path
 
 import mesa
 import pandas as pd
 from tqdm.auto import tqdm
 
+from batch.executors import Executor, LocalProcesses
 from batch.store import SweepFolder
 from batch.sweep import RUN_COLUMNS, RunSpec, Sweep
 from mesa_rtd._validation import check_int
@@ -44,15 +45,6 @@ def execute_run(spec: RunSpec) -> tuple[int, pd.DataFrame]:
     return spec.run, frame.astype({"Success": bool, "Deadlock": bool})
 
 
-def _local(specs: list[RunSpec], processes: int) -> Iterator[tuple[int, pd.DataFrame]]:
-    if processes == 1 or len(specs) <= 1:
-        yield from map(execute_run, specs)
-        return
-    # spawn, as mesa.batch_run does: workers start clean whatever the parent imported.
-    with multiprocessing.get_context("spawn").Pool(processes) as pool:
-        yield from pool.imap_unordered(execute_run, specs)
-
-
 def run_sweep(
     sweep: Sweep,
     *,
@@ -61,6 +53,7 @@ def run_sweep(
     out: Path | None = None,
     resume: bool = False,
     overwrite: bool = False,
+    executor: Executor | None = None,
 ) -> pd.DataFrame:
     """Run a sweep and return one row per run × episode.
 
@@ -72,6 +65,8 @@ def run_sweep(
             and the final tables at the end.
         resume: With ``out``: run only the runs the folder does not hold yet.
         overwrite: With ``out``: replace what the folder holds.
+        executor: Where the runs execute (see :mod:`batch.executors`); default: ``processes``
+            local processes.
 
     Returns:
         Columns ``run, algorithm, n_segments, seed``, the swept parameters, then the model's
@@ -79,18 +74,19 @@ def run_sweep(
         run and episode. ``run`` numbers the runs in :meth:`Sweep.runs` order.
     """
     sweep.validate()
-    processes = check_int("processes", processes, low=1)
+    if executor is None:
+        executor = LocalProcesses(check_int("processes", processes, low=1))
     specs = sweep.runs()
     if out is None:
-        frames = [frame for _, frame in _progress(_local(specs, processes), len(specs), progress)]
-        return _combine(frames)
+        results = executor.map_unordered(execute_run, specs)
+        return _combine([frame for _, frame in _progress(results, len(specs), progress)])
     start = time.perf_counter()
     with SweepFolder(out, sweep, resume=resume, overwrite=overwrite) as folder:
         done = folder.done()
         todo = [spec for spec in specs if spec.run not in done]
         if progress and done:
             print(f"mesa-rtd: {len(done)} of {len(specs)} runs already done; running {len(todo)}")
-        for run, frame in _progress(_local(todo, processes), len(todo), progress):
+        for run, frame in _progress(executor.map_unordered(execute_run, todo), len(todo), progress):
             folder.write_run(run, frame)
         frame = folder.read_runs()
         folder.finish(frame, seconds=time.perf_counter() - start, ran=len(todo))
