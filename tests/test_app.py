@@ -129,3 +129,21 @@ def test_learning_plots_show_finished_episodes():
     model.run_model()
     figure = mjr_app.draw_learning(model)
     assert [len(ax.lines[0].get_xdata()) for ax in figure.axes] == [5, 5, 5]
+
+
+def test_policy_panel_saves_and_loads(tmp_path):
+    model, rc = fresh_page(n_segments=4)
+    model.run_episodes(5)
+    field = rc.find(v.TextField, label="Policy file").widget
+    field.v_model = str(tmp_path / "arm.npz")
+    button(rc, "Save policy").click()
+    assert (tmp_path / "arm.npz").is_file()
+    saved = model.learners[0].learner.values.array.copy()
+    model.run_episodes(5)
+    assert not np.array_equal(model.learners[0].learner.values.array, saved)
+    button(rc, "Load policy").click()
+    assert np.array_equal(model.learners[0].learner.values.array, saved)
+    assert model.greedy
+    field.v_model = str(tmp_path / "missing.npz")
+    button(rc, "Load policy").click()
+    assert "does not exist" in rc.find(v.Alert).widget.children[0]

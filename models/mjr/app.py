@@ -10,6 +10,7 @@ CDN; Solara's own front end is served locally by the ``solara-assets`` package.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import solara
 from matplotlib import colormaps
@@ -19,6 +20,7 @@ from matplotlib.patches import Rectangle
 from mesa.visualization import Slider, SolaraViz
 from mesa.visualization.utils import force_update, update_counter
 
+from mesa_rtd.persistence import PolicyFileError
 from models.mjr.model import ALGORITHMS, MultiJointRobot
 
 #: Colour scale of a segment's |RTD error|.
@@ -149,6 +151,46 @@ def TrainingPanel(model: MultiJointRobot):
         solara.Checkbox(label="Greedy policy (ε = 0)", value=model.greedy, on_value=toggle_greedy)
         if message.value:
             solara.Info(message.value)
+    PolicyFilePanel(model)
+
+
+@solara.component
+def PolicyFilePanel(model: MultiJointRobot):
+    """Save the learners to a policy file, or load one (saved from an arm like this) to watch."""
+    path = solara.use_reactive("out/policy.npz")
+    message = solara.use_reactive("")
+    failed = solara.use_reactive(False)
+
+    def save() -> None:
+        try:
+            Path(path.value).parent.mkdir(parents=True, exist_ok=True)
+            written = model.save_policy(path.value)
+        except OSError as error:
+            failed.set(True)
+            message.set(f"Could not save: {error}")
+            return
+        failed.set(False)
+        message.set(f"Saved to {written}.")
+
+    def load() -> None:
+        try:
+            model.load_policy(path.value)
+        except PolicyFileError as error:
+            failed.set(True)
+            message.set(str(error))
+            return
+        model.set_greedy(True)
+        failed.set(False)
+        message.set(f"Loaded {path.value}; acting greedily: press Step or Play to watch.")
+        force_update()
+
+    with solara.Card("Policy file"):
+        solara.InputText("Policy file", value=path, continuous_update=True)
+        with solara.Row():
+            solara.Button("Save policy", on_click=save)
+            solara.Button("Load policy", on_click=load)
+        if message.value:
+            (solara.Error if failed.value else solara.Info)(message.value)
 
 
 model_params = {
