@@ -15,7 +15,7 @@ from typing import Any
 
 from batch.executors import EXECUTORS, make_executor
 from batch.report import markdown_table, write_report
-from batch.runner import timed_sweep
+from batch.runner import ENGINES, check_engine, timed_sweep
 from batch.sweep import PAPER_ALGORITHMS, Sweep
 
 #: The default comparison: sized to finish in a few minutes on two cores.
@@ -74,6 +74,13 @@ def _common(parser: argparse.ArgumentParser, default_out: str) -> None:
         help="finish a sweep that was stopped: run only the runs --out does not hold yet",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default="mesa",
+        help="mesa: the Mesa model (default); compiled: the numba engine, same rows, far faster "
+        "(built-in algorithms only)",
+    )
     parser.add_argument(
         "--executor",
         choices=EXECUTORS,
@@ -171,16 +178,18 @@ def _sweep_from(args: argparse.Namespace, defaults: dict[str, Any]) -> Sweep:
 def _run(args: argparse.Namespace, defaults: dict[str, Any], *, report: bool) -> int:
     sweep = _sweep_from(args, defaults)
     executor = make_executor(args.executor, processes=args.processes, address=args.scheduler)
+    check_engine(sweep, args.engine)
     print(
         f"mesa-rtd: {sweep.n_runs} runs ({len(sweep.algorithms)} algorithms × "
         f"{len(sweep.n_segments)} segment counts × {len(sweep.seeds)} seeds"
         f"{' × parameters' if sweep.parameters else ''}), {sweep.episodes} episodes each, "
-        f"{args.processes} {args.executor} workers → {args.out}",
+        f"{args.processes} {args.executor} workers, {args.engine} engine → {args.out}",
         flush=True,
     )
     frame, seconds = timed_sweep(
         sweep,
         executor=executor,
+        engine=args.engine,
         progress=not args.quiet,
         out=args.out,
         resume=args.resume,

@@ -153,3 +153,25 @@ def test_claim_c_needs_both_small_and_large_arms():
     assert analysis.claim_convergence_drops(pd.DataFrame(small)).verdict == "not tested"
     even = [_runs("rtd-q", 11, 10, True) for _ in range(20)]
     assert analysis.claim_convergence_drops(pd.DataFrame(small + even)).verdict == "not reproduced"
+
+
+def test_the_compiled_engine_gives_the_same_table(small_frame):
+    compiled = run_sweep(Sweep.create(**SMALL), engine="compiled", progress=False)
+    pd.testing.assert_frame_equal(compiled, small_frame, check_exact=True)
+
+
+def test_the_compiled_engine_refuses_what_it_lacks_before_any_run(monkeypatch):
+    from models.mjr import Segment
+
+    class Mine(Segment):
+        pass
+
+    def no_run(*args, **kwargs):
+        raise AssertionError("a run started")
+
+    monkeypatch.setattr(runner, "execute_run", no_run)
+    sweep = Sweep.create(**{**SMALL, "parameters": {"segment_class": [Segment, Mine]}})
+    with pytest.raises(ValueError, match=r"segment_class=.*use the Mesa model"):
+        run_sweep(sweep, engine="compiled", progress=False)
+    with pytest.raises(ValueError, match=r"engine must be one of 'mesa', 'compiled'"):
+        run_sweep(Sweep.create(**SMALL), engine="gpu", progress=False)

@@ -103,3 +103,17 @@ def test_same_seeds_give_the_same_table(tmp_path, capsys):
     a = (tmp_path / "a" / "results.csv").read_text()
     b = (tmp_path / "b" / "results.csv").read_text()
     assert a == b
+
+
+def test_the_compiled_engine_from_the_command_line(tmp_path, capsys):
+    for engine in ("mesa", "compiled"):
+        argv = ["sweep", *TINY, *FAST, "--engine", engine, "--out", str(tmp_path / engine)]
+        assert run(argv, capsys)[0] == 0
+    mesa_rows = (tmp_path / "mesa" / "results.csv").read_text()
+    assert mesa_rows == (tmp_path / "compiled" / "results.csv").read_text()
+    code, _, err = run(
+        ["sweep", *TINY, *FAST, "--engine", "compiled", "--param", "policy=softmax",
+         "--out", str(tmp_path / "x")],
+        capsys,
+    )  # fmt: skip
+    assert code == 2 and "policy='softmax'" in err and "use the Mesa model" in err
