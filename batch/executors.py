@@ -36,6 +36,9 @@ class LocalProcesses:
     def __init__(self, processes: int = 1) -> None:
         self.processes = check_int("processes", processes, low=1)
 
+    def __repr__(self) -> str:
+        return f"{self.processes} local process{'es' if self.processes > 1 else ''}"
+
     def map_unordered(self, function: Callable[[Any], Any], items: list[Any]) -> Iterator[Any]:  # noqa: D102
         if self.processes == 1 or len(items) <= 1:
             yield from map(function, items)
@@ -68,6 +71,12 @@ class DaskCluster:
         self.address = address
         self.workers = check_int("workers", workers, low=1)
         self.client = client
+
+    def __repr__(self) -> str:
+        where = self.address or (
+            "a given client" if self.client else f"{self.workers} local workers"
+        )
+        return f"Dask ({where})"
 
     def map_unordered(self, function: Callable[[Any], Any], items: list[Any]) -> Iterator[Any]:  # noqa: D102
         from distributed import Client, LocalCluster, as_completed
@@ -119,6 +128,9 @@ class RayPool:
             raise ValueError("--executor ray needs Ray: pip install 'mesa-rtd[ray]'") from None
         self.address = address
         self.workers = check_int("workers", workers, low=1)
+
+    def __repr__(self) -> str:
+        return f"Ray ({self.address or f'{self.workers} local workers'})"
 
     def map_unordered(self, function: Callable[[Any], Any], items: list[Any]) -> Iterator[Any]:  # noqa: D102
         import ray

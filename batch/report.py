@@ -67,7 +67,7 @@ def write_report(
     return {"summary": table, "runs": runs, "claims": claims, "files": files}
 
 
-def _sweep_command(sweep: dict[str, Any]) -> str:
+def _sweep_command(sweep: dict[str, Any], engine: str | None) -> str:
     parts = [
         "mesa-rtd sweep",
         "--algorithms " + " ".join(sweep["algorithms"]),
@@ -79,6 +79,8 @@ def _sweep_command(sweep: dict[str, Any]) -> str:
     parts.append(f"--episodes {sweep['episodes']}")
     for name, values in sweep["parameters"].items():
         parts.append(f"--param {name}={','.join(map(str, values))}")
+    if engine:
+        parts.append(f"--engine {engine} --processes 2")
     parts.append("--out out/reproduction")
     return " \\\n    ".join(parts)
 
@@ -97,7 +99,7 @@ def _reproduction(
         "Difference with Influence Trace* (§4.2).",
         "",
         "```bash",
-        _sweep_command(sweep),
+        _sweep_command(sweep, (meta.get("ran_on") or "").split(" engine")[0] or None),
         "mesa-rtd report out/reproduction --out batch/reproduction --reproduction REPRODUCTION.md",
         "```",
         "",
@@ -108,8 +110,9 @@ def _reproduction(
         f"- seeds: {len(sweep['seeds'])} ({sweep['seeds'][0]}…{sweep['seeds'][-1]})",
         f"- episodes per run: {sweep['episodes']}",
         f"- other parameters: {other}",
-        f"- runs: {meta['runs']}, rows: {meta['rows']}, wall time: {meta['wall_seconds']:.0f} s "
-        f"with mesa-rtd {meta['mesa_rtd']}, Mesa {meta['mesa']}",
+        f"- runs: {meta['runs']}, rows: {meta['rows']}, wall time: {meta['wall_seconds']:.0f} s"
+        f"{' on the ' + meta['ran_on'] if meta.get('ran_on') else ''}, "
+        f"mesa-rtd {meta['mesa_rtd']}, Mesa {meta['mesa']}",
         "",
         "Model defaults (see README): α 0.1, γ 0.7, λ 0.9, influence decay 0.6, ε 0.1, fixed",
         "target at 0.7 of the reach, reward = decrease of tip–target distance + grand prix 10,",

@@ -130,7 +130,12 @@ def run_sweep(
         for number, frame in _progress(executor.map_unordered(run, todo), len(todo), progress):
             folder.write_run(number, frame)
         frame = folder.read_runs()
-        folder.finish(frame, seconds=time.perf_counter() - start, ran=len(todo))
+        folder.finish(
+            frame,
+            seconds=time.perf_counter() - start,
+            ran=len(todo),
+            ran_on=f"{engine} engine, {executor!r}",
+        )
     return frame
 
 

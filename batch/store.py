@@ -147,15 +147,27 @@ class SweepFolder:
         frame = pd.concat(frames, ignore_index=True)
         return frame.sort_values(["run", "Episode"], kind="stable").reset_index(drop=True)
 
-    def finish(self, frame: pd.DataFrame, *, seconds: float, ran: int) -> None:
-        """Write the final tables and the sweep's figures into ``sweep.json``."""
+    def finish(self, frame: pd.DataFrame, *, seconds: float, ran: int, ran_on: str = "") -> None:
+        """Write the final tables, and the sweep's figures into ``sweep.json``.
+
+        Args:
+            frame: All rows.
+            seconds: Wall time of this session (added to earlier sessions' on a resume).
+            ran: Runs this session executed.
+            ran_on: Engine and executor of this session, for the record.
+        """
         atomic_write(self.out / "results.parquet", lambda p: frame.to_parquet(p, index=False))
         atomic_write(self.out / "results.csv", lambda p: frame.to_csv(p, index=False))
         previous = json.loads((self.out / "sweep.json").read_text())
         seconds += previous.get("wall_seconds", 0.0)
         _write_json(
             self.out / "sweep.json",
-            self._meta(rows=len(frame), wall_seconds=round(seconds, 3), runs_in_last_session=ran),
+            self._meta(
+                rows=len(frame),
+                wall_seconds=round(seconds, 3),
+                runs_in_last_session=ran,
+                ran_on=ran_on,
+            ),
         )
 
     def close(self) -> None:
