@@ -6,7 +6,8 @@ Holds :class:`SweepFolder` and :func:`load`. Layout of a folder::
     runs/run-000042.parquet   one file per finished run, written atomically as it finishes
     results.parquet     all rows, one per run × episode (written at the end)
     results.csv         the same as CSV
-    .lock               held (flock) while a sweep writes here
+
+The folder itself is locked (flock) while a sweep writes into it.
 
 Every file is written under a temporary name and renamed into place, so a sweep killed at any
 moment leaves only whole files; ``resume`` then runs just the runs without one.
@@ -74,45 +75,49 @@ class SweepFolder:
             raise ValueError(f"--out {self.out} is a file, not a folder")
         if resume and overwrite:
             raise ValueError("--resume and --overwrite exclude each other")
-        self._check(resume=resume, overwrite=overwrite)
         self.out.mkdir(parents=True, exist_ok=True)
-        self._lock = open(self.out / ".lock", "a+")  # noqa: SIM115 (held until close)
+        # Lock the folder itself (no lock file to leave behind), then look at what it holds: a
+        # sweep that finishes between the look and the lock cannot slip in.
+        self._lock = os.open(self.out, os.O_RDONLY)
         try:
             fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            self._lock.close()
+            os.close(self._lock)
             raise ValueError(
                 f"--out {self.out}: another sweep is writing to this folder right now"
             ) from None
+        try:
+            self._check(resume=resume, overwrite=overwrite)
+        except BaseException:
+            self.close()
+            raise
         if overwrite:
             for name in (*RESULT_FILES, "sweep.json"):
                 (self.out / name).unlink(missing_ok=True)
             shutil.rmtree(self.runs_dir, ignore_errors=True)
-        self.runs_dir.mkdir(exist_ok=True)
-        for stale in self.runs_dir.glob(".*.tmp"):  # a killed sweep's half-written file
-            stale.unlink()
+        for stale in [*self.out.glob(".*.tmp"), *self.runs_dir.glob(".*.tmp")]:
+            stale.unlink()  # a killed sweep's half-written file
         if not (self.out / "sweep.json").exists():
             _write_json(self.out / "sweep.json", self._meta())
+        self.runs_dir.mkdir(exist_ok=True)
 
     def _check(self, *, resume: bool, overwrite: bool) -> None:
-        held = (
-            sorted(p.name for p in self.out.iterdir() if p.name != ".lock")
-            if self.out.is_dir()
-            else []
-        )
+        held = sorted(p.name for p in self.out.iterdir())
         if resume:
             stored = self.out / "sweep.json"
             if not stored.is_file():
                 raise ValueError(f"--resume: {self.out} holds no sweep to resume")
             try:
-                previous = Sweep.from_dict(json.loads(stored.read_text())["sweep"])
+                previous = json.loads(stored.read_text())["sweep"]
             except (OSError, ValueError, KeyError, TypeError) as error:
                 raise ValueError(f"--resume: cannot read {stored} ({error})") from None
-            if previous != self.sweep:
+            if previous != self.sweep.to_dict():
+                algorithms = (
+                    ", ".join(previous.get("algorithms", [])) if isinstance(previous, dict) else "?"
+                )
                 raise ValueError(
-                    f"--resume: {self.out} holds another sweep "
-                    f"({previous.n_runs} runs of {', '.join(previous.algorithms)}); "
-                    "resume it without grid options, or choose another --out"
+                    f"--resume: {self.out} holds another sweep (of {algorithms}); resume it "
+                    "without grid options, or choose another --out"
                 )
         elif held and not overwrite:
             raise ValueError(
@@ -172,7 +177,9 @@ class SweepFolder:
 
     def close(self) -> None:
         """Release the lock."""
-        self._lock.close()
+        if self._lock is not None:
+            os.close(self._lock)
+            self._lock = None
 
     def __enter__(self) -> SweepFolder:
         return self

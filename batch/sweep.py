@@ -27,9 +27,8 @@ PAPER_ALGORITHMS = (
     "rtd-peng-q-lambda",
 )
 #: Parameters a sweep sets itself; the rest of the model's keyword parameters may be swept.
-_RESERVED = {"algorithm", "n_segments", "max_episodes", "rng"}
-#: Columns identifying a run, first in the tidy frame.
-RUN_COLUMNS = ["run", "algorithm", "n_segments", "seed"]
+# segment_reporters would turn one row per episode into one per segment and episode.
+_RESERVED = {"algorithm", "n_segments", "max_episodes", "rng", "segment_reporters"}
 
 
 def _model_parameters() -> dict[str, inspect.Parameter]:
@@ -144,9 +143,14 @@ class Sweep:
         ]
 
     def to_dict(self) -> dict[str, Any]:
-        """A JSON-ready description."""
+        """A JSON-ready description (classes, such as a ``segment_class``, by their name)."""
         description = asdict(self)
-        description["parameters"] = {k: list(v) for k, v in self.parameters.items()}
+        description["algorithms"] = list(self.algorithms)
+        description["n_segments"] = list(self.n_segments)
+        description["seeds"] = list(self.seeds)
+        description["parameters"] = {
+            name: [_describe(v) for v in values] for name, values in self.parameters.items()
+        }
         return description
 
     @classmethod
@@ -163,6 +167,12 @@ class Sweep:
                 f"unknown sweep keys {sorted(unknown)}; allowed: {', '.join(sorted(allowed))}"
             )
         return cls.create(**description)
+
+
+def _describe(value: Any) -> Any:
+    if isinstance(value, type):
+        return f"{value.__module__}:{value.__qualname__}"
+    return value
 
 
 def _as_tuple(name: str, values: Any) -> tuple[Any, ...]:

@@ -30,6 +30,9 @@ FORMAT = "mesa-rtd-policy"
 FORMAT_VERSION = 1
 
 
+_LEARNER_KEYS = {"class", "store", "n_actions", "initial_value", "current"}
+
+
 class PolicyFileError(ValueError):
     """A policy file that cannot be used: unreadable, of another version, or for another model."""
 
@@ -150,7 +153,10 @@ def read_document(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, np
     if not path.is_file():
         raise PolicyFileError(f"policy file {path} does not exist")
     try:
-        with np.load(path, allow_pickle=False) as archive:
+        archive = np.load(path, allow_pickle=False)
+        if not isinstance(archive, np.lib.npyio.NpzFile):
+            raise PolicyFileError(f"policy file {path} is not an .npz archive")
+        with archive:
             arrays = {name: archive[name] for name in archive.files}
         document = json.loads(arrays.pop("document").tobytes().decode())
     except (zipfile.BadZipFile, OSError, EOFError, KeyError, UnicodeDecodeError) as error:
@@ -167,6 +173,13 @@ def read_document(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, np
             f"policy file {path} has format version {version!r}; this mesa-rtd "
             f"({__version__}) reads version {FORMAT_VERSION}"
         )
+    learners = document.get("learners")
+    if (
+        not isinstance(document.get("metadata"), dict)
+        or not isinstance(learners, list)
+        or not all(isinstance(info, dict) and set(info) >= _LEARNER_KEYS for info in learners)
+    ):
+        raise PolicyFileError(f"policy file {path} is damaged: its description is incomplete")
     return document, arrays
 
 
@@ -182,7 +195,16 @@ def load_learners(path: str | os.PathLike, learners: Sequence[TDLearner]) -> dic
     Raises:
         PolicyFileError: If the file cannot be read or does not match ``learners``.
     """
-    document, arrays = read_document(path)
+    return restore_learners(*read_document(path), learners, path)
+
+
+def restore_learners(
+    document: dict[str, Any],
+    arrays: dict[str, np.ndarray],
+    learners: Sequence[TDLearner],
+    path: str | os.PathLike = "(in memory)",
+) -> dict[str, Any]:
+    """Restore ``learners`` from what :func:`read_document` read; see :func:`load_learners`."""
     saved = document["learners"]
     if len(saved) != len(learners):
         raise PolicyFileError(
@@ -203,7 +225,7 @@ def load_learners(path: str | os.PathLike, learners: Sequence[TDLearner]) -> dic
             )
         try:
             restored.append(_restore(info, arrays, f"learner{index}/", learner))
-        except (KeyError, ValueError, TypeError) as error:
+        except (KeyError, ValueError, TypeError, AttributeError, IndexError) as error:
             raise PolicyFileError(f"{where}: {error}") from None
     # Only now that every learner matched is anything changed.
     for learner, state in zip(learners, restored, strict=True):
@@ -215,7 +237,11 @@ def _restore(
     info: dict[str, Any], arrays: dict[str, np.ndarray], prefix: str, learner: TDLearner
 ) -> tuple[Any, dict[tuple[Any, int], float], tuple[Any, int, bool] | None]:
     for name, value in arrays.items():
-        if name.startswith(prefix) and value.dtype.kind == "f" and not np.isfinite(value).all():
+        if not name.startswith(prefix):
+            continue
+        if value.dtype.kind not in "fiu":
+            raise ValueError(f"{name} holds {value.dtype} numbers, not real ones")
+        if not np.isfinite(value).all():
             raise ValueError(f"{name} holds non-finite numbers")
     store = info["store"]
     if store == "dense":
@@ -237,6 +263,11 @@ def _restore(
     elif store == "sparse":
         if not isinstance(learner.values, SparseQTable):
             raise ValueError("saved with a sparse table, this learner has a dense one")
+        n_actions = info["n_actions"]
+        for name in ("value_actions", "trace_actions"):
+            actions = arrays[prefix + name]
+            if actions.size and (actions.min() < 0 or actions.max() >= n_actions):
+                raise ValueError(f"{name} holds actions outside [0, {n_actions})")
         values = SparseQTable(info["n_actions"], initial_value=info["initial_value"])
         for state, action, value in zip(
             _states(arrays[prefix + "value_states"]),
@@ -261,6 +292,8 @@ def _restore(
     current = info["current"]
     if current is not None:
         current = (_state_from_json(current["state"]), current["action"], current["greedy"])
+        if not (isinstance(current[1], int) and 0 <= current[1] < info["n_actions"]):
+            raise ValueError(f"the current action {current[1]!r} is out of range")
     return values, eligibility, current
 
 

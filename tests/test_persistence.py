@@ -160,3 +160,46 @@ def test_a_crash_mid_save_leaves_the_old_file(tmp_path, monkeypatch):
     assert path.read_bytes() == old
     assert sorted(p.name for p in tmp_path.iterdir()) == ["arm.npz"]
     assert zipfile.is_zipfile(path)
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        (lambda d: d["learners"][0].pop("class"), "description is incomplete"),
+        (lambda d: d.pop("learners"), "description is incomplete"),
+        (lambda d: d.update(metadata=[1]), "description is incomplete"),
+        (lambda d: d.update(learners=["x"]), "description is incomplete"),
+        (lambda d: d["metadata"].update(parameters=[1]), "lists no parameters"),
+        (lambda d: d["metadata"].update(state_encoder="Other()"), "state_encoder='Other\\(\\)'"),
+        (
+            lambda d: d["learners"][0].update(current={"state": 1, "action": 99, "greedy": True}),
+            "out of range",
+        ),
+    ],
+)
+def test_a_damaged_description_is_refused_without_a_change(tmp_path, change, match):
+    arm = trained("jal")
+    path = arm.save_policy(tmp_path / "arm.npz")
+    rewrite_document(path, change)
+    target = MultiJointRobot(n_segments=4, algorithm="jal", rng=0)
+    with pytest.raises(PolicyFileError, match=match):
+        target.load_policy(path)
+    assert len(target.joint_agent.learner.values) == 0
+
+
+def test_sparse_actions_out_of_range_are_refused(tmp_path):
+    path = trained("jal").save_policy(tmp_path / "arm.npz")
+    with np.load(path, allow_pickle=False) as archive:
+        arrays = {name: archive[name] for name in archive.files}
+    arrays["learner0/value_actions"] = arrays["learner0/value_actions"] + 10**6
+    np.savez(path, **arrays)
+    with pytest.raises(PolicyFileError, match=r"actions outside \[0, 27\)"):
+        MultiJointRobot(n_segments=4, algorithm="jal", rng=0).load_policy(path)
+
+
+def test_a_plain_npy_file_is_refused(tmp_path):
+    path = tmp_path / "plain.npz"
+    with path.open("wb") as stream:
+        np.save(stream, np.arange(3))
+    with pytest.raises(PolicyFileError, match=r"not an \.npz archive"):
+        MultiJointRobot(n_segments=4).load_policy(path)

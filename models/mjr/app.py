@@ -133,6 +133,7 @@ def TrainingPanel(model: MultiJointRobot):
 
     def train() -> None:
         start = model.episode.episode
+        model.set_greedy(False)  # training explores, whatever was being watched before
         model.run_episodes(episodes.value)
         model.set_greedy(True)
         message.set(
@@ -175,7 +176,7 @@ def PolicyFilePanel(model: MultiJointRobot):
     def load() -> None:
         try:
             model.load_policy(path.value)
-        except PolicyFileError as error:
+        except (PolicyFileError, OSError) as error:
             failed.set(True)
             message.set(str(error))
             return

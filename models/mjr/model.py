@@ -32,7 +32,12 @@ from mesa_rtd import (
 )
 from mesa_rtd._validation import check_choice, check_int, check_real
 from mesa_rtd.influence import check_influence_decay, check_max_distance
-from mesa_rtd.persistence import PolicyFileError, load_learners, read_document, save_learners
+from mesa_rtd.persistence import (
+    PolicyFileError,
+    read_document,
+    restore_learners,
+    save_learners,
+)
 from mesa_rtd.policies import EpsilonGreedy, Softmax
 from mesa_rtd.td import RULES, TRACE_KINDS, TDLearner
 from models.mjr.agents import Segment
@@ -492,10 +497,6 @@ class MultiJointRobot(mesa.Model):
         """Whether the tip is in the target cell."""
         return self.grid.cell_of(*self.tip) == self.target
 
-    def observe(self, index: int) -> int:
-        """State of segment ``index`` from the state encoder."""
-        return self.state_encoder(self, index)
-
     # -------------------------------------------------------------- episodes
     def _start_episode(self, number: int, new_target: bool = True) -> None:
         self.headings[:] = self._initial_headings
@@ -616,22 +617,41 @@ class MultiJointRobot(mesa.Model):
         )
 
     def load_policy(self, path: str | os.PathLike) -> dict[str, Any]:
-        """Load saved learners into this arm; it then continues from a fresh episode.
+        """Load saved learners into this arm.
+
+        The current episode starts over from the initial pose, so the restored traces, which
+        belong to the saved arm's pose, are cleared.
 
         Raises:
             PolicyFileError: If the file is unreadable, of another format version, or saved from
-                an arm with another n_segments, algorithm, joint rule or state encoding.
+                an arm with another n_segments, algorithm, joint rule, trace kind, state
+                encoder or reward.
         """
-        document, _ = read_document(path)
-        saved = document["metadata"].get("parameters", {})
-        mine = self.policy_metadata()["parameters"]
-        keys = ("n_segments", "algorithm", "joint_rule")
-        if any(saved.get(k) != mine[k] for k in keys):
-            theirs = ", ".join(f"{k}={saved.get(k)!r}" for k in keys)
-            ours = ", ".join(f"{k}={mine[k]!r}" for k in keys)
-            raise PolicyFileError(f"policy file {path} is for {theirs}; this model has {ours}")
-        metadata = load_learners(path, [agent.learner for agent in self.learners])
-        # The current episode starts over from the initial pose with the loaded learners.
+        document, arrays = read_document(path)
+        metadata = document["metadata"]
+        saved = metadata.get("parameters")
+        if not isinstance(saved, dict):
+            raise PolicyFileError(f"policy file {path} is damaged: it lists no parameters")
+        mine = self.policy_metadata()
+        theirs = {
+            **saved,
+            "state_encoder": metadata.get("state_encoder"),
+            "reward": metadata.get("reward"),
+        }
+        ours = {
+            **mine["parameters"],
+            "state_encoder": mine["state_encoder"],
+            "reward": mine["reward"],
+        }
+        keys = ("n_segments", "algorithm", "joint_rule", "traces", "state_encoder", "reward")
+        if any(theirs.get(k) != ours[k] for k in keys):
+            differ = [k for k in keys if theirs.get(k) != ours[k]]
+            saved_text = ", ".join(f"{k}={theirs.get(k)!r}" for k in differ)
+            ours_text = ", ".join(f"{k}={ours[k]!r}" for k in differ)
+            raise PolicyFileError(
+                f"policy file {path} is for {saved_text}; this model has {ours_text}"
+            )
+        restore_learners(document, arrays, [agent.learner for agent in self.learners], path)
         self.activation.end_episode()
         self._start_episode(self.episode.episode, new_target=False)
         return metadata
@@ -653,11 +673,6 @@ class MultiJointRobot(mesa.Model):
     def learners(self) -> list:
         """The learning agents, root first."""
         return list(self.activation.acting_order())
-
-
-def episode_columns() -> list[str]:
-    """The model reporter columns, in order."""
-    return list(EPISODE_COLUMNS)
 
 
 assert set(EPISODE_COLUMNS.values()) <= {f.name for f in fields(EpisodeStats)} | {"mean_rtd_error"}
