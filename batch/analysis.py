@@ -28,6 +28,22 @@ import pandas as pd
 from scipy import stats
 
 GROUP = ["algorithm", "n_segments"]
+#: The per-run measures :func:`per_run` adds.
+_MEASURES = (
+    "episodes",
+    "success_rate",
+    "final_steps",
+    "total_steps",
+    "converged",
+    "convergence_episode",
+    "deadlock_rate",
+    "deadlocked",
+    "first_rtd_error",
+    "final_rtd_error",
+    "straightness",
+    "root_rotation",
+    "root_rotation_per_step",
+)
 CONVERGENCE_SUCCESS = 0.95
 CONVERGENCE_STEPS = 0.10
 
@@ -91,6 +107,10 @@ def per_run(frame: pd.DataFrame, *, max_episode_steps: int = 1000) -> pd.DataFra
             final_rtd_error=float(tail["MeanRTDError"].mean()),
             straightness=float(straight.mean()) if len(won) else math.nan,
             root_rotation=float(won["RootRotation"].mean()) if len(won) else math.nan,
+            # Per step: longer episodes turn the root more, whatever the behaviour.
+            root_rotation_per_step=(
+                float((won["RootRotation"] / won["Steps"]).mean()) if len(won) else math.nan
+            ),
         )
         rows.append(row)
     return pd.DataFrame(rows)
@@ -131,20 +151,30 @@ def _fmt(estimate: tuple[float, float, float], digits: int = 2) -> str:
     return f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
 
 
+def swept_parameters(runs: pd.DataFrame) -> list[str]:
+    """Model parameters a sweep varied besides algorithm and n_segments.
+
+    Works on a sweep's rows and on :func:`per_run`'s table alike: lower-case columns (the
+    reporters are capitalised) that are neither run identity nor a measure, and that take more
+    than one value.
+    """
+    fixed = {*GROUP, "run", "seed", "iteration", "variant", *_MEASURES}
+    return [c for c in runs.columns if c[:1].islower() and c not in fixed and runs[c].nunique() > 1]
+
+
 def summary(runs: pd.DataFrame) -> pd.DataFrame:
-    """Per algorithm × n_segments: the headline measures with 95% intervals (as text)."""
+    """Per algorithm × n_segments (× swept parameter): headline measures with 95% intervals."""
+    keys = [*GROUP, *swept_parameters(runs)]
     rows = []
-    for (algorithm, n), group in runs.groupby(GROUP, sort=True):
-        converged = group[group["converged"]]
+    for values, group in runs.groupby(keys, sort=True):
         rows.append(
             {
-                "algorithm": algorithm,
-                "n_segments": n,
+                **dict(zip(keys, values, strict=True)),
                 "runs": len(group),
                 "success rate": _fmt(mean_ci(group["success_rate"], 0.0, 1.0)),
                 "converged": _fmt(wilson(int(group["converged"].sum()), len(group))),
-                "episodes to convergence (median of converged)": (
-                    f"{converged['convergence_episode'].median():.0f}" if len(converged) else "–"
+                "episodes to convergence (median; none: episodes + 1)": (
+                    f"{group['convergence_episode'].median():.0f}"
                 ),
                 "final steps/episode": _fmt(mean_ci(group["final_steps"], 0.0), 0),
                 "deadlock rate (episodes)": _fmt(mean_ci(group["deadlock_rate"], 0.0, 1.0), 3),
@@ -152,6 +182,18 @@ def summary(runs: pd.DataFrame) -> pd.DataFrame:
             }
         )
     return pd.DataFrame(rows)
+
+
+#: The paper's claims, as REPRODUCTION.md states them.
+STATEMENTS = {
+    "a": "RTD converges much faster than Joint-RL (JAL).",
+    "b": "About 5% of experiments end in a learning deadlock.",
+    "c": "With more than 7–10 segments the probability of convergence is much lower.",
+    "d": (
+        "With eligibility traces (SARSA(λ), Watkins-Q(λ), Peng-Q(λ)) the arm prefers rotating "
+        "about the root; with Q-learning it reaches the target in a straight way."
+    ),
+}
 
 
 @dataclass
@@ -185,7 +227,7 @@ def _one_sided_less(a: Sequence[float], b: Sequence[float]) -> float:
 
 def claim_faster_than_jal(runs: pd.DataFrame) -> Claim:
     """(a) RTD converges much faster than JAL."""
-    statement = "RTD converges much faster than Joint-RL (JAL)."
+    statement = STATEMENTS["a"]
     rtd = [a for a in RTD_VARIANTS if a in set(runs["algorithm"])]
     if "jal" not in set(runs["algorithm"]) or not rtd:
         return Claim("a", statement, "not tested", "The sweep lacks JAL or every RTD variant.")
@@ -195,6 +237,9 @@ def claim_faster_than_jal(runs: pd.DataFrame) -> Claim:
         for algorithm in rtd:
             mine = group.loc[group["algorithm"] == algorithm, "convergence_episode"]
             if mine.empty or jal.empty:
+                continue
+            if (mine == 1).all() and (jal == 1).all():
+                lines.append(f"n={n} {algorithm}: both converge at episode 1 (cannot be faster)")
                 continue
             tested += 1
             p = _one_sided_less(mine, jal)
@@ -223,7 +268,9 @@ def _rtd_error_trend(runs: pd.DataFrame) -> str:
     """Say whether the paper's Fig. 8 quantity, the mean RTD error, falls with learning."""
     lines = [
         "The paper judges convergence by the mean RTD error (its Fig. 8). Mean |RTD error| per "
-        "agent and step, first 10 episodes → final window, over all runs of each algorithm:",
+        "agent and step, first 10 episodes → final window, over all runs of each algorithm. "
+        "It is a mean per step: as episodes get shorter, the step that reaches the target "
+        "(with its grand prix) weighs more in it, so a rise alone does not mean worse learning.",
         "",
     ]
     for algorithm, group in runs.groupby("algorithm"):
@@ -242,20 +289,19 @@ def _rtd_error_trend(runs: pd.DataFrame) -> str:
 
 def claim_deadlock_share(runs: pd.DataFrame) -> Claim:
     """(b) About 5% of experiments deadlock."""
-    statement = "About 5% of experiments end in a learning deadlock."
+    statement = STATEMENTS["b"]
     rtd = runs[runs["algorithm"].isin(RTD_VARIANTS)]
     if rtd.empty:
         return Claim("b", statement, "not tested", "The sweep has no RTD run.")
     share = wilson(int(rtd["deadlocked"].sum()), len(rtd))
     episodes = mean_ci(rtd["deadlock_rate"], 0.0, 1.0)
-    if share[1] <= 0.05 <= share[2] and share[0] > 0:
-        verdict = "reproduced"
-    elif share[0] > 0:
-        verdict = "partly"
-    elif share[2] >= 0.05:
-        verdict = "inconclusive"
+    if share[1] <= 0.05 <= share[2]:
+        # Consistent with 5%; with no deadlock at all, too few runs to say more.
+        verdict = "reproduced" if share[0] > 0 else "inconclusive"
+    elif share[0] > 0 and share[2] < 0.05:
+        verdict = "partly"  # deadlocks happen, but clearly rarer than 5%
     else:
-        verdict = "not reproduced"
+        verdict = "not reproduced"  # none at all, or clearly more than 5%
     by_algorithm = [
         f"- {a}: {int(g['deadlocked'].sum())} of {len(g)} runs deadlocked; "
         f"deadlocked episodes {_fmt(mean_ci(g['deadlock_rate'], 0.0, 1.0), 3)}"
@@ -271,7 +317,7 @@ def claim_deadlock_share(runs: pd.DataFrame) -> Claim:
 
 def claim_convergence_drops(runs: pd.DataFrame) -> Claim:
     """(c) Beyond 7–10 segments the probability of convergence drops."""
-    statement = "With more than 7–10 segments the probability of convergence is much lower."
+    statement = STATEMENTS["c"]
     rtd = runs[runs["algorithm"].isin(RTD_VARIANTS)]
     small = rtd[rtd["n_segments"] <= 7]
     large = rtd[rtd["n_segments"] >= 10]
@@ -306,15 +352,12 @@ def claim_convergence_drops(runs: pd.DataFrame) -> Claim:
 
 def claim_lambda_behaviour(runs: pd.DataFrame) -> Claim:
     """(d) λ variants rotate about the root; Q-learning goes straight."""
-    statement = (
-        "With eligibility traces (SARSA(λ), Watkins-Q(λ), Peng-Q(λ)) the arm prefers rotating "
-        "about the root; with Q-learning it reaches the target in a straight way."
-    )
+    statement = STATEMENTS["d"]
     present = set(runs["algorithm"])
     lambdas = [a for a in LAMBDA_VARIANTS if a in present]
     if "rtd-q" not in present or not lambdas:
         return Claim("d", statement, "not tested", "The sweep lacks rtd-q or every λ variant.")
-    lines, held, tested = [], 0, 0
+    lines, held, half, tested = [], 0, 0, 0
     for n, group in runs.groupby("n_segments"):
         q = group[group["algorithm"] == "rtd-q"]
         for algorithm in lambdas:
@@ -323,23 +366,29 @@ def claim_lambda_behaviour(runs: pd.DataFrame) -> Claim:
                 continue
             tested += 1
             p_straight = _one_sided_less(q["straightness"].dropna(), lam["straightness"].dropna())
-            p_root = _one_sided_less(q["root_rotation"].dropna(), lam["root_rotation"].dropna())
+            p_root = _one_sided_less(
+                q["root_rotation_per_step"].dropna(), lam["root_rotation_per_step"].dropna()
+            )
             ok = p_straight < 0.05 and p_root < 0.05
             held += ok
+            half += (p_straight < 0.05) != (p_root < 0.05)
             lines.append(
                 f"n={n} {algorithm} vs rtd-q: straightness {lam['straightness'].mean():.2f} vs "
-                f"{q['straightness'].mean():.2f} (p={p_straight:.3g}); root rotation "
-                f"{lam['root_rotation'].mean():.0f}° vs {q['root_rotation'].mean():.0f}° "
-                f"(p={p_root:.3g}){' ✔' if ok else ''}"
+                f"{q['straightness'].mean():.2f} (p={p_straight:.3g}); root rotation per step "
+                f"{lam['root_rotation_per_step'].mean():.2f}° vs "
+                f"{q['root_rotation_per_step'].mean():.2f}° (p={p_root:.3g})"
+                f"{' ✔' if ok else ' (½)' if p_straight < 0.05 or p_root < 0.05 else ''}"
             )
     rule = (
         "Holds for a pair (λ variant, n) when, over successful final-window episodes, its tip "
-        "path is less straight and its root turns more than rtd-q's, both one-sided "
-        "Mann–Whitney p < 0.05."
+        "path is less straight and its root turns more per step than rtd-q's (per step, since "
+        "longer episodes turn the root more whatever the behaviour), both one-sided "
+        "Mann–Whitney p < 0.05; half of it (½) when only one of the two holds."
     )
-    return Claim(
-        "d", statement, _verdict(held, tested), rule + "\n\n" + "\n".join(f"- {x}" for x in lines)
-    )
+    verdict = _verdict(held, tested)
+    if verdict == "not reproduced" and half:
+        verdict = "partly"
+    return Claim("d", statement, verdict, rule + "\n\n" + "\n".join(f"- {x}" for x in lines))
 
 
 def _verdict(held: int, tested: int) -> str:
@@ -351,7 +400,18 @@ def _verdict(held: int, tested: int) -> str:
 
 
 def claims(runs: pd.DataFrame) -> list[Claim]:
-    """The paper's claims (a)–(d), each measured on ``runs``."""
+    """The paper's claims (a)–(d), each measured on ``runs``.
+
+    Judged only on sweeps over algorithm × n_segments × seeds: with other parameters varied,
+    runs of different settings would be pooled as if they were seeds.
+    """
+    swept = swept_parameters(runs)
+    if swept:
+        reason = (
+            f"The sweep varies {', '.join(swept)}; the claims are judged on sweeps over "
+            "algorithm × n_segments × seeds only."
+        )
+        return [Claim(key, text, "not tested", reason) for key, text in STATEMENTS.items()]
     return [
         claim_faster_than_jal(runs),
         claim_deadlock_share(runs),

@@ -15,7 +15,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 from scipy import stats
 
-from batch.analysis import mean_ci, wilson
+from batch.analysis import mean_ci, swept_parameters, wilson
 
 _STYLE = {"jal": {"color": "black", "linestyle": "--"}}
 #: Episodes in the running mean of the RTD-error curves.
@@ -26,8 +26,17 @@ _RANGES = {
     "deadlock_rate": (0.0, 1.0),
     "convergence_episode": (1.0, np.inf),
     "straightness": (1.0, np.inf),
-    "root_rotation": (0.0, np.inf),
+    "root_rotation_per_step": (0.0, np.inf),
 }
+
+
+def with_variants(frame: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
+    """``frame`` with a ``variant`` column: the algorithm, plus any swept parameter's value."""
+    frame = frame.copy()
+    frame["variant"] = frame["algorithm"].astype(str)
+    for name in swept_parameters(runs):
+        frame["variant"] += " " + name + "=" + frame[name].astype(str)
+    return frame
 
 
 def _style(algorithm: str) -> dict:
@@ -43,14 +52,15 @@ def _save(figure: Figure, out: Path, name: str) -> list[Path]:
 
 def rtd_error_per_episode(frame: pd.DataFrame) -> Figure:
     """Mean |RTD error| per episode, mean and 95% CI over seeds, one panel per n_segments."""
+    frame = frame if "variant" in frame else with_variants(frame, frame)
     sizes = sorted(frame["n_segments"].unique())
     columns = min(3, len(sizes))
     rows = -(-len(sizes) // columns)
     figure = Figure(figsize=(5 * columns, 3.6 * rows), layout="constrained")
     axes = figure.subplots(rows, columns, squeeze=False, sharex=True)
     for ax, n in zip(axes.flat, sizes, strict=False):
-        for algorithm, group in frame[frame["n_segments"] == n].groupby("algorithm"):
-            table = group.pivot_table(index="Episode", columns="seed", values="MeanRTDError")
+        for algorithm, group in frame[frame["n_segments"] == n].groupby("variant"):
+            table = group.pivot_table(index="Episode", columns="run", values="MeanRTDError")
             # Each seed's curve is smoothed over SMOOTHING episodes before the mean over seeds.
             table = table.rolling(SMOOTHING, min_periods=1).mean()
             mean = table.mean(axis=1)
@@ -75,7 +85,7 @@ def rtd_error_per_episode(frame: pd.DataFrame) -> Figure:
 
 def _by_size(runs: pd.DataFrame, column: str, share: bool = False) -> dict[str, pd.DataFrame]:
     curves = {}
-    for algorithm, group in runs.groupby("algorithm"):
+    for algorithm, group in runs.groupby("variant"):
         rows = []
         for n, cell in group.groupby("n_segments"):
             if share:
@@ -107,6 +117,7 @@ def _errorbar_panel(ax, curves: dict[str, pd.DataFrame], ylabel: str) -> None:
 
 def success_and_convergence(runs: pd.DataFrame) -> Figure:
     """Success rate, share of runs converged and episodes to convergence against n_segments."""
+    runs = runs if "variant" in runs else with_variants(runs, runs)
     figure = Figure(figsize=(16, 4), layout="constrained")
     axes = figure.subplots(1, 3)
     _errorbar_panel(axes[0], _by_size(runs, "success_rate"), "success rate (final window)")
@@ -121,6 +132,7 @@ def success_and_convergence(runs: pd.DataFrame) -> Figure:
 
 def deadlock_rate(runs: pd.DataFrame) -> Figure:
     """Share of deadlocked episodes and of deadlocked runs against n_segments."""
+    runs = runs if "variant" in runs else with_variants(runs, runs)
     figure = Figure(figsize=(11, 4), layout="constrained")
     axes = figure.subplots(1, 2)
     _errorbar_panel(axes[0], _by_size(runs, "deadlock_rate"), "share of episodes deadlocked")
@@ -132,11 +144,12 @@ def deadlock_rate(runs: pd.DataFrame) -> Figure:
 
 def behaviour(runs: pd.DataFrame) -> Figure:
     """Tip-path straightness and root rotation per successful episode, Q-learning vs λ variants."""
+    runs = runs if "variant" in runs else with_variants(runs, runs)
     keep = runs[runs["algorithm"].str.startswith("rtd-")]
     figure = Figure(figsize=(11, 4), layout="constrained")
     axes = figure.subplots(1, 2)
     _errorbar_panel(axes[0], _by_size(keep, "straightness"), "path length / straight distance")
-    _errorbar_panel(axes[1], _by_size(keep, "root_rotation"), "root rotation per episode (°)")
+    _errorbar_panel(axes[1], _by_size(keep, "root_rotation_per_step"), "root rotation per step (°)")
     axes[0].legend(fontsize=7)
     figure.suptitle("Behaviour in successful final-window episodes (95% CI)")
     return figure
@@ -146,6 +159,7 @@ def write_figures(frame: pd.DataFrame, runs: pd.DataFrame, out: Path) -> list[Pa
     """Every figure into ``out``; returns the files written."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    frame, runs = with_variants(frame, runs), with_variants(runs, runs)  # variants of the sweep
     figures = {
         "fig8_rtd_error": rtd_error_per_episode(frame),
         "success_convergence": success_and_convergence(runs),

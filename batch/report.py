@@ -76,6 +76,8 @@ def _sweep_command(sweep: dict[str, Any], engine: str | None) -> str:
     seeds = list(sweep["seeds"])
     if seeds == list(range(len(seeds))):
         parts.append(f"--seeds {len(seeds)}")
+    else:  # --seeds counts from 0; other seeds go in a TOML file
+        parts.append(f"--config seeds.toml  # seeds = {seeds}")
     parts.append(f"--episodes {sweep['episodes']}")
     for name, values in sweep["parameters"].items():
         parts.append(f"--param {name}={','.join(map(str, values))}")
@@ -114,14 +116,17 @@ def _reproduction(
         f"{' on the ' + meta['ran_on'] if meta.get('ran_on') else ''}, "
         f"mesa-rtd {meta['mesa_rtd']}, Mesa {meta['mesa']}",
         "",
-        "Model defaults (see README): α 0.1, γ 0.7, λ 0.9, influence decay 0.6, ε 0.1, fixed",
-        "target at 0.7 of the reach, reward = decrease of tip–target distance + grand prix 10,",
-        "segment state = orientation of the link it rotates (72 bins), 1000-step episodes.",
+        "Every parameter not listed above has the model's default (see README): α 0.1, γ 0.7,",
+        "λ 0.9, influence decay 0.6, ε 0.1, fixed target at 0.7 of the reach, reward = decrease",
+        "of tip–target distance + grand prix 10, segment state = orientation of the link it",
+        "rotates (72 bins), 1000-step episodes.",
         "",
-        "Measures are defined in `batch/analysis.py`: the final window is the last 50 episodes;",
-        "a run converges at the first episode from which 20 episodes succeed in ≥ 95% and take on",
-        "average ≤ 100 steps; a deadlocked run never converges and has ≥ 50% deadlocked episodes",
-        "in its final window. Intervals are 95% (t over seeds; Wilson for shares of runs).",
+        "Measures are defined in `batch/analysis.py`: the final window is the last "
+        f"{analysis.final_window(sweep['episodes'])} episodes; a run converges at the first "
+        "episode from which 20 episodes succeed in ≥ 95% and take on average ≤ 10% of the "
+        "episode length in steps; a deadlocked run never converges and has ≥ 50% deadlocked "
+        "episodes in its final window. Intervals are 95% (t over seeds; Wilson for shares of "
+        "runs).",
         "",
         "## The claims",
         "",

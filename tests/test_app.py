@@ -82,6 +82,18 @@ def test_train_button_trains_then_acts_greedily():
     rc.find(v.Checkbox, label="Greedy policy (ε = 0)").widget.v_model = False
     assert not model.greedy
     assert all(agent.policy.epsilon == 0.1 for agent in model.activation.agents)
+    # a second training after watching greedily explores again while it trains
+    model.set_greedy(True)
+    seen = []
+    run_episodes = model.run_episodes
+
+    def spy(n):
+        seen.append(model.greedy)
+        return run_episodes(n)
+
+    model.run_episodes = spy
+    button(rc, "Train 7 episodes").click()
+    assert seen == [False] and model.greedy
 
 
 def test_reset_builds_a_new_model_with_an_integer_seed():
@@ -117,9 +129,10 @@ def test_arm_drawing_has_a_line_per_segment_coloured_by_error():
     worst = int(np.argmax(errors))
     expected = mjr_app.ERROR_COLORS(1.0)
     assert colors[worst] == pytest.approx(expected)
-    # a target patch and the trail are drawn
+    # the target patch and the tip's trail (the blue line through every tip so far) are drawn
     assert len(figure.axes[0].patches) == 1
-    assert len(figure.axes[0].lines[0].get_xdata()) >= 0
+    trail = [line for line in figure.axes[0].lines if line.get_color() == "tab:blue"]
+    assert len(trail) == 1 and len(trail[0].get_xdata()) == len(model.tip_trail)
 
 
 def test_learning_plots_show_finished_episodes():

@@ -129,6 +129,7 @@ def _runs(algorithm, n, convergence, converged, **extra):
         "deadlock_rate": 0.0,
         "straightness": 1.5,
         "root_rotation": 100.0,
+        "root_rotation_per_step": 2.0,
         "first_rtd_error": 0.5,
         "final_rtd_error": 0.25,
         **extra,
@@ -175,3 +176,48 @@ def test_the_compiled_engine_refuses_what_it_lacks_before_any_run(monkeypatch):
         run_sweep(sweep, engine="compiled", progress=False)
     with pytest.raises(ValueError, match=r"engine must be one of 'mesa', 'compiled'"):
         run_sweep(Sweep.create(**SMALL), engine="gpu", progress=False)
+
+
+@pytest.mark.parametrize(
+    ("deadlocked", "runs", "verdict"),
+    [
+        (5, 100, "reproduced"),  # 5% [2.2%, 11.2%]
+        (0, 800, "not reproduced"),  # none, and 5% is excluded
+        (50, 100, "not reproduced"),  # far more than 5%
+        (1, 400, "partly"),  # deadlocks happen, clearly rarer than 5%
+        (0, 10, "inconclusive"),  # none, but too few runs to exclude 5%
+    ],
+)
+def test_claim_b_verdicts(deadlocked, runs, verdict):
+    rows = [_runs("rtd-q", 5, 10, i >= deadlocked, deadlocked=i < deadlocked) for i in range(runs)]
+    assert analysis.claim_deadlock_share(pd.DataFrame(rows)).verdict == verdict
+
+
+def test_claim_d_compares_root_rotation_per_step():
+    def runs(algorithm, straightness, per_step, per_episode):
+        return [
+            _runs(algorithm, 5, 10, True, straightness=straightness + i / 100,
+                  root_rotation_per_step=per_step + i / 100, root_rotation=per_episode)
+            for i in range(8)
+        ]  # fmt: skip
+
+    q = runs("rtd-q", 1.2, 1.0, 900.0)
+    lam = runs("rtd-sarsa-lambda", 3.0, 2.0, 100.0)
+    # the λ variant turns its root less per episode (it is faster) but more per step
+    assert analysis.claim_lambda_behaviour(pd.DataFrame(q + lam)).verdict == "reproduced"
+    swapped = [{**row, "algorithm": "rtd-q"} for row in lam] + [
+        {**row, "algorithm": "rtd-sarsa-lambda"} for row in q
+    ]
+    assert analysis.claim_lambda_behaviour(pd.DataFrame(swapped)).verdict == "not reproduced"
+
+
+def test_swept_parameters_are_grouped_apart_and_keep_claims_out():
+    rows = [
+        _runs("rtd-q", 5, 10, True, alpha=a, seed=s, success_rate=1.0, final_steps=20.0)
+        for a in (0.05, 0.1)
+        for s in range(3)
+    ]
+    runs = pd.DataFrame(rows)
+    table = analysis.summary(runs)
+    assert table[["alpha", "runs"]].values.tolist() == [[0.05, 3], [0.1, 3]]
+    assert {claim.verdict for claim in analysis.claims(runs)} == {"not tested"}
