@@ -175,10 +175,23 @@ def _sweep_from(args: argparse.Namespace, defaults: dict[str, Any]) -> Sweep:
     return Sweep.from_dict(description)
 
 
+def _holds(out: Path, sweep: Sweep) -> bool:
+    """Whether ``out`` holds this very sweep (finished or not)."""
+    try:
+        return json.loads((out / "sweep.json").read_text())["sweep"] == sweep.to_dict()
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+
+
 def _run(args: argparse.Namespace, defaults: dict[str, Any], *, report: bool) -> int:
     sweep = _sweep_from(args, defaults)
     executor = make_executor(args.executor, processes=args.processes, address=args.scheduler)
     check_engine(sweep, args.engine)
+    if report and not (args.resume or args.overwrite) and _holds(args.out, sweep):
+        # `compare` again into its own folder: finish what is missing (nothing, if it is done)
+        # and report again, rather than refuse the Quick start's command the second time.
+        args.resume = True
+        print(f"mesa-rtd: {args.out} holds this comparison already; resuming it", flush=True)
     print(
         f"mesa-rtd: {sweep.n_runs} runs ({len(sweep.algorithms)} algorithms × "
         f"{len(sweep.n_segments)} segment counts × {len(sweep.seeds)} seeds"

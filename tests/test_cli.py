@@ -1,5 +1,6 @@
 """The mesa-rtd command: exit codes, one-line errors, files written, nothing clobbered."""
 
+import json
 import subprocess
 import sys
 
@@ -117,3 +118,18 @@ def test_the_compiled_engine_from_the_command_line(tmp_path, capsys):
         capsys,
     )  # fmt: skip
     assert code == 2 and "policy='softmax'" in err and "use the Mesa model" in err
+
+
+def test_compare_twice_into_its_folder_reuses_the_runs(tmp_path, capsys):
+    out = tmp_path / "compare"
+    argv = ["compare", *TINY, "--processes", "1", "--quiet", "--out", str(out)]
+    assert run(argv, capsys)[0] == 0
+    first = (out / "results.csv").read_text()
+    code, stdout, _ = run(argv, capsys)
+    assert code == 0 and "holds this comparison already" in stdout
+    assert json.loads((out / "sweep.json").read_text())["runs_in_last_session"] == 0
+    assert (out / "results.csv").read_text() == first
+    # another grid into the same folder is still refused
+    other = ["compare", *TINY, "--seeds", "3", "--processes", "1", "--quiet", "--out", str(out)]
+    code, _, err = run(other, capsys)
+    assert code == 2 and "already holds files" in err
