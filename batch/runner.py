@@ -22,7 +22,7 @@ from batch.store import SweepFolder
 from batch.sweep import RunSpec, Sweep
 from mesa_rtd._validation import check_choice, check_int
 from models.mjr import MultiJointRobot
-from models.mjr.model import EPISODE_COLUMNS
+from models.mjr.episodes import EPISODE_COLUMNS
 
 #: Engines a sweep can run on: the Mesa model itself, or the compiled engine that gives the same
 #: rows (models/mjr/engine.py; the built-in algorithms only).

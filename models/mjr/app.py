@@ -21,7 +21,8 @@ from mesa.visualization import Slider, SolaraViz
 from mesa.visualization.utils import force_update, update_counter
 
 from mesa_rtd.persistence import PolicyFileError
-from models.mjr.model import ALGORITHMS, MultiJointRobot
+from models.mjr.algorithms import ALGORITHMS
+from models.mjr.model import MultiJointRobot
 
 #: Colour scale of a segment's |RTD error|.
 ERROR_COLORS = colormaps["plasma"]

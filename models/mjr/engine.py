@@ -43,7 +43,9 @@ from numba import njit, types
 from numba.typed import Dict
 
 from models.mjr.agents import Segment
-from models.mjr.model import ALGORITHMS, EPISODE_COLUMNS, MultiJointRobot
+from models.mjr.algorithms import ALGORITHMS
+from models.mjr.episodes import EPISODE_COLUMNS
+from models.mjr.model import MultiJointRobot
 from models.mjr.world import (
     _COS,
     _SIN,

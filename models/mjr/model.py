@@ -1,6 +1,7 @@
 """The Multi-Joined Robot (§4.1 of the paper): an arm whose segments learn to reach a target.
 
-Holds :class:`MultiJointRobot`, :class:`EpisodeStats` and :data:`ALGORITHMS`.
+Holds :class:`MultiJointRobot`; the algorithms it wires are in :mod:`models.mjr.algorithms`, its
+episode records in :mod:`models.mjr.episodes`.
 
 One ``step()`` is one time step of the arm: the segments act root→terminal, the terminal
 measures the tip, and feedback travels terminal→root. An episode (the paper's steps 1–7) ends on
@@ -14,7 +15,6 @@ import math
 import os
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +41,8 @@ from mesa_rtd.persistence import (
 from mesa_rtd.policies import EpsilonGreedy, Softmax
 from mesa_rtd.td import RULES, TRACE_KINDS, TDLearner
 from models.mjr.agents import Segment
+from models.mjr.algorithms import ALGORITHMS
+from models.mjr.episodes import EPISODE_COLUMNS, EpisodeStats, episode_value
 from models.mjr.world import (
     ROTATIONS,
     STEP_DEGREES,
@@ -52,91 +54,12 @@ from models.mjr.world import (
     point_distance,
 )
 
-
-@dataclass(frozen=True)
-class Algorithm:
-    """How a named algorithm is wired.
-
-    Attributes:
-        rule: The TD rule of each learner (``None``: the model's ``joint_rule``).
-        family: ``"rtd"`` (feedback along the chain), ``"independent"`` (each segment alone,
-            global reward), ``"local-joint"`` (each alone, composite state, shared reward) or
-            ``"joint"`` (one learner for the whole arm).
-    """
-
-    rule: str | None
-    family: str
-
-
-#: The algorithm names the model accepts.
-ALGORITHMS: dict[str, Algorithm] = {
-    "rtd-q": Algorithm("q", "rtd"),
-    "rtd-sarsa": Algorithm("sarsa", "rtd"),
-    "rtd-sarsa-lambda": Algorithm("sarsa-lambda", "rtd"),
-    "rtd-watkins-q-lambda": Algorithm("watkins-q-lambda", "rtd"),
-    "rtd-peng-q-lambda": Algorithm("peng-q-lambda", "rtd"),
-    "jal": Algorithm(None, "joint"),
-    "local-joint": Algorithm(None, "local-joint"),
-    "independent-q": Algorithm("q", "independent"),
-}
-
 #: Heading of the root link: straight up.
 ROOT_HEADING = TURN // 4
 #: Bearing of the default target from the root's pivot, in degrees counter-clockwise from +x.
 DEFAULT_TARGET_BEARING = 45.0
 #: Fraction of the reach at which the default target lies.
 DEFAULT_TARGET_REACH = 0.7
-
-
-@dataclass
-class EpisodeStats:
-    """Running figures of one episode; readable at any step as ``model.episode``.
-
-    Attributes:
-        episode: 1-based index of the episode.
-        steps: Time steps taken so far.
-        success: Whether the tip reached the target.
-        deadlock: Whether it timed out with the tip stuck in place (see the model).
-        rtd_error_sum: Sum over steps of the mean |RTD error| over learning agents.
-        final_distance: Tip-to-target distance at the last step.
-        path_length: Length of the tip's path.
-        straight_distance: Distance from the tip's start to its end.
-        root_rotation: Total rotation made by the root segment, in degrees.
-    """
-
-    episode: int = 1
-    steps: int = 0
-    success: bool = False
-    deadlock: bool = False
-    rtd_error_sum: float = 0.0
-    final_distance: float = math.nan
-    path_length: float = 0.0
-    straight_distance: float = 0.0
-    root_rotation: float = 0.0
-
-    @property
-    def mean_rtd_error(self) -> float:
-        """Mean |RTD error| over the agents and steps of the episode (the paper's Fig. 8)."""
-        return self.rtd_error_sum / self.steps if self.steps else math.nan
-
-
-#: Model reporter column → :class:`EpisodeStats` attribute.
-EPISODE_COLUMNS = {
-    "Episode": "episode",
-    "Steps": "steps",
-    "Success": "success",
-    "Deadlock": "deadlock",
-    "MeanRTDError": "mean_rtd_error",
-    "FinalDistance": "final_distance",
-    "PathLength": "path_length",
-    "StraightDistance": "straight_distance",
-    "RootRotation": "root_rotation",
-}
-
-
-def _episode_value(model: MultiJointRobot, name: str) -> Any:
-    """Reporter: a figure of the last finished episode."""
-    return getattr(model.last_episode, name)
 
 
 class MultiJointRobot(mesa.Model):
@@ -296,7 +219,7 @@ class MultiJointRobot(mesa.Model):
         self._start_episode(1, new_target=False)
 
         reporters = {
-            column: [_episode_value, [self, name]] for column, name in EPISODE_COLUMNS.items()
+            column: [episode_value, [self, name]] for column, name in EPISODE_COLUMNS.items()
         }
         agent_reporters = {"RTDError": "rtd_error"} if segment_reporters else None
         self.datacollector = mesa.DataCollector(
@@ -673,6 +596,3 @@ class MultiJointRobot(mesa.Model):
     def learners(self) -> list:
         """The learning agents, root first."""
         return list(self.activation.acting_order())
-
-
-assert set(EPISODE_COLUMNS.values()) <= {f.name for f in fields(EpisodeStats)} | {"mean_rtd_error"}
