@@ -15,7 +15,7 @@ from typing import Any
 
 from batch.executors import EXECUTORS, make_executor
 from batch.report import markdown_table, write_report
-from batch.runner import ENGINES, check_engine, timed_sweep
+from batch.runner import ENGINES, timed_sweep
 from batch.sweep import PAPER_ALGORITHMS, Sweep
 
 #: The default comparison: sized to finish in a few minutes on two cores.
@@ -186,7 +186,6 @@ def _holds(out: Path, sweep: Sweep) -> bool:
 def _run(args: argparse.Namespace, defaults: dict[str, Any], *, report: bool) -> int:
     sweep = _sweep_from(args, defaults)
     executor = make_executor(args.executor, processes=args.processes, address=args.scheduler)
-    check_engine(sweep, args.engine)
     if report and not (args.resume or args.overwrite) and _holds(args.out, sweep):
         # `compare` again into its own folder: finish what is missing (nothing, if it is done)
         # and report again, rather than refuse the Quick start's command the second time.

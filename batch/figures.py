@@ -115,44 +115,49 @@ def _errorbar_panel(ax, curves: dict[str, pd.DataFrame], ylabel: str) -> None:
     ax.set_ylabel(ylabel)
 
 
+def _panels(
+    runs: pd.DataFrame, panels: list[tuple[str, bool, str]], title: str, width: float
+) -> Figure:
+    """One error-bar panel per ``(measure, is_a_share_of_runs, y label)``, against n_segments."""
+    runs = runs if "variant" in runs else with_variants(runs, runs)
+    figure = Figure(figsize=(width, 4), layout="constrained")
+    axes = figure.subplots(1, len(panels))
+    for ax, (column, share, label) in zip(axes, panels, strict=True):
+        _errorbar_panel(ax, _by_size(runs, column, share=share), label)
+    axes[0].legend(fontsize=7)
+    figure.suptitle(title)
+    return figure
+
+
 def success_and_convergence(runs: pd.DataFrame) -> Figure:
     """Success rate, share of runs converged and episodes to convergence against n_segments."""
-    runs = runs if "variant" in runs else with_variants(runs, runs)
-    figure = Figure(figsize=(16, 4), layout="constrained")
-    axes = figure.subplots(1, 3)
-    _errorbar_panel(axes[0], _by_size(runs, "success_rate"), "success rate (final window)")
-    _errorbar_panel(axes[1], _by_size(runs, "converged", share=True), "share of runs converged")
-    _errorbar_panel(
-        axes[2], _by_size(runs, "convergence_episode"), "episodes to convergence (censored)"
-    )
-    axes[0].legend(fontsize=7)
-    figure.suptitle("Success and convergence against the number of segments (95% CI)")
-    return figure
+    panels = [
+        ("success_rate", False, "success rate (final window)"),
+        ("converged", True, "share of runs converged"),
+        ("convergence_episode", False, "episodes to convergence (censored)"),
+    ]
+    title = "Success and convergence against the number of segments (95% CI)"
+    return _panels(runs, panels, title, 16)
 
 
 def deadlock_rate(runs: pd.DataFrame) -> Figure:
     """Share of deadlocked episodes and of deadlocked runs against n_segments."""
-    runs = runs if "variant" in runs else with_variants(runs, runs)
-    figure = Figure(figsize=(11, 4), layout="constrained")
-    axes = figure.subplots(1, 2)
-    _errorbar_panel(axes[0], _by_size(runs, "deadlock_rate"), "share of episodes deadlocked")
-    _errorbar_panel(axes[1], _by_size(runs, "deadlocked", share=True), "share of runs deadlocked")
-    axes[0].legend(fontsize=7)
-    figure.suptitle("Learning deadlocks against the number of segments (95% CI)")
-    return figure
+    panels = [
+        ("deadlock_rate", False, "share of episodes deadlocked"),
+        ("deadlocked", True, "share of runs deadlocked"),
+    ]
+    title = "Learning deadlocks against the number of segments (95% CI)"
+    return _panels(runs, panels, title, 11)
 
 
 def behaviour(runs: pd.DataFrame) -> Figure:
     """Tip-path straightness and root rotation per successful episode, Q-learning vs λ variants."""
-    runs = runs if "variant" in runs else with_variants(runs, runs)
-    keep = runs[runs["algorithm"].str.startswith("rtd-")]
-    figure = Figure(figsize=(11, 4), layout="constrained")
-    axes = figure.subplots(1, 2)
-    _errorbar_panel(axes[0], _by_size(keep, "straightness"), "path length / straight distance")
-    _errorbar_panel(axes[1], _by_size(keep, "root_rotation_per_step"), "root rotation per step (°)")
-    axes[0].legend(fontsize=7)
-    figure.suptitle("Behaviour in successful final-window episodes (95% CI)")
-    return figure
+    panels = [
+        ("straightness", False, "path length / straight distance"),
+        ("root_rotation_per_step", False, "root rotation per step (°)"),
+    ]
+    title = "Behaviour in successful final-window episodes (95% CI)"
+    return _panels(runs[runs["algorithm"].str.startswith("rtd-")], panels, title, 11)
 
 
 def write_figures(frame: pd.DataFrame, runs: pd.DataFrame, out: Path) -> list[Path]:
