@@ -109,6 +109,8 @@ class TDLearner:
         self._traces = values.new_traces()
         self._reset_step()
         self.last_error = 0.0
+        self.guard_steps = 0
+        self._reset_range()
 
     # ------------------------------------------------------------------ hooks
     def next_value(self, feedback: Feedback) -> float:
@@ -169,6 +171,12 @@ class TDLearner:
             value = self._value = self.values.get(self.state, self.action)
         next_value = self.next_value(feedback)
         error = self.td_error(feedback.reward, next_value, value)
+        target = value + error
+        if target > self._high:
+            self._high = target
+        elif target < self._low:
+            self._low = target
+        self._slack += abs(feedback.reward)
         rate = weight * self.step_size(error)
         self._rate += rate
         step = rate * error
@@ -193,6 +201,7 @@ class TDLearner:
             self.last_error = 0.0
             return 0.0
         current_step, trace_step = self._current_step, self._trace_step
+        guarded = False
         gain = self._rate * (1.0 + self._traces.get(self.state, self.action))
         if gain > 1.0:
             # Past a gain of 1 the step overshoots Q(s_t, a_t)'s targets, and repeated overshoots
@@ -200,9 +209,24 @@ class TDLearner:
             # accumulating traces): scale the step back to the largest that does not overshoot.
             current_step /= gain
             trace_step /= gain
+            guarded = True
+        # Along the traces the error is Q(s_t, a_t)'s, not each pair's own, so no gain keeps
+        # those pairs from overshooting, and at γλ near 1 they diverge. Instead no value leaves
+        # the range of what this episode can justify: the values held at its start and the
+        # targets given since, widened by the |rewards| given since (a multi-step return
+        # reaches that far). Values then grow by at most the rewards, never geometrically.
+        low, high = self._low - self._slack, self._high + self._slack
         if trace_step != 0.0:
-            self._traces.apply(self.values, trace_step)
-        self.values.add(self.state, self.action, current_step)
+            guarded |= self._traces.apply(self.values, trace_step, low, high)
+        value = self.values.get(self.state, self.action) + current_step
+        if value > high or value < low:
+            table_low, table_high = self.values.value_range()
+            low, high = min(low, table_low), max(high, table_high)
+            if value > high or value < low:
+                value = high if value > high else low
+                guarded = True
+        self.values.set(self.state, self.action, value)
+        self.guard_steps += guarded
         self.last_error = self._abs_error / self._weight
         self._reset_step()
         return self.last_error
@@ -211,8 +235,19 @@ class TDLearner:
         self._value: float | None = None
         self._current_step = self._trace_step = self._abs_error = self._weight = self._rate = 0.0
 
+    def _reset_range(self) -> None:
+        # The range learn() keeps values in: [low − slack, high + slack]. It starts at the
+        # initial value; values the learner did not write (restored, set by hand) widen it
+        # when a step would otherwise stop at it (values.value_range()).
+        self._low = self._high = float(getattr(self.values, "initial_value", 0.0))
+        self._slack = 0.0
+
     def end_episode(self) -> None:
         """Forget the traces and the current pair: the next episode starts afresh."""
+        # Every value is now inside this episode's range, the next episode's starting range.
+        self._low -= self._slack
+        self._high += self._slack
+        self._slack = 0.0
         self._traces.clear()
         self.state = None
         self.action = None
@@ -236,6 +271,7 @@ class TDLearner:
             traces.set(state, action, e)
         self.values = values
         self._traces = traces
+        self._reset_range()
         self.state, self.action, self.greedy = (None, None, True) if current is None else current
         self._reset_step()
 

@@ -57,6 +57,9 @@ class ActionValues(Protocol):
     def new_traces(self) -> Traces:
         """An empty eligibility-trace store shaped for this table."""
 
+    def value_range(self) -> tuple[float, float]:
+        """Smallest and largest value any pair reads as."""
+
 
 class DenseQTable:
     """Action values in a numpy array of shape ``(n_states, n_actions)``.
@@ -110,6 +113,9 @@ class DenseQTable:
 
     def new_traces(self) -> DenseTraces:  # noqa: D102
         return DenseTraces(self.array.shape)
+
+    def value_range(self) -> tuple[float, float]:  # noqa: D102
+        return float(self.array.min()), float(self.array.max())
 
     def __len__(self) -> int:
         return self.n_states
@@ -198,6 +204,17 @@ class SparseQTable:
     def new_traces(self) -> SparseTraces:  # noqa: D102
         return SparseTraces()
 
+    def value_range(self) -> tuple[float, float]:  # noqa: D102
+        # Unwritten pairs read as the initial value, and there always are some in a joint table.
+        low = high = self.initial_value
+        for row in self._rows.values():
+            for value in row.values():
+                if value < low:
+                    low = value
+                elif value > high:
+                    high = value
+        return low, high
+
     def items(self) -> Iterator[tuple[Hashable, int, float]]:
         """Every written (state, action, value)."""
         for state, row in self._rows.items():
@@ -231,8 +248,15 @@ class Traces(Protocol):
     def get(self, state: Hashable, action: int) -> float:
         """e(state, action)."""
 
-    def apply(self, values: ActionValues, step: float) -> None:
-        """Q(s, a) += step · e(s, a) for every pair."""
+    def apply(self, values: ActionValues, step: float, low: float, high: float) -> bool:
+        """Q(s, a) += step · e(s, a) for every pair, none taken outside the learner's range.
+
+        The range is [low, high] widened to ``values.value_range()``: a pair the step would
+        take past it stops at its edge. (Only a step that leaves [low, high] reads the range.)
+
+        Returns:
+            Whether a pair was stopped.
+        """
 
     def clear(self) -> None:
         """Every trace becomes 0."""
@@ -276,8 +300,22 @@ class DenseTraces:
     def get(self, state: int, action: int) -> float:  # noqa: D102
         return float(self.array[state, action]) if self._any else 0.0
 
-    def apply(self, values: DenseQTable, step: float) -> None:  # noqa: D102
-        values.array += step * self.array
+    def apply(self, values: DenseQTable, step: float, low: float, high: float) -> bool:  # noqa: D102
+        array = values.array
+        moved = array + step * self.array
+        if step > 0.0:
+            if moved.max() > high:
+                high = max(high, float(array.max()))
+                if moved.max() > high:
+                    array[...] = np.where(moved > high, high, moved)
+                    return True
+        elif moved.min() < low:
+            low = min(low, float(array.min()))
+            if moved.min() < low:
+                array[...] = np.where(moved < low, low, moved)
+                return True
+        array[...] = moved
+        return False
 
     def clear(self) -> None:  # noqa: D102
         if self._any:
@@ -322,10 +360,17 @@ class SparseTraces:
     def get(self, state: Hashable, action: int) -> float:  # noqa: D102
         return self._traces.get((state, action), 0.0)
 
-    def apply(self, values: ActionValues, step: float) -> None:  # noqa: D102
-        add = values.add
-        for (state, action), e in self._traces.items():
-            add(state, action, step * e)
+    def apply(self, values: ActionValues, step: float, low: float, high: float) -> bool:  # noqa: D102
+        get = values.get
+        moved = [(key, get(*key) + step * e) for key, e in self._traces.items()]
+        stopped = False
+        if any(v > high or v < low for _, v in moved):
+            low, high = min(low, values.value_range()[0]), max(high, values.value_range()[1])
+            stopped = any(v > high or v < low for _, v in moved)
+        put = values.set
+        for (state, action), value in moved:
+            put(state, action, high if value > high else low if value < low else value)
+        return stopped
 
     def clear(self) -> None:  # noqa: D102
         self._traces.clear()

@@ -68,3 +68,11 @@ def test_random_target_is_reachable_and_changes():
         arm._check_target(arm.target)  # every drawn target passes the reachability check
         arm.step()
     assert len(targets) > 1
+
+
+def test_jal_refuses_more_segments_than_its_generator_can_draw_actions_for():
+    # 3^39 composite actions fit in an int64; 3^40 do not (rng.integers would overflow).
+    MultiJointRobot(n_segments=40, algorithm="jal", rng=0)
+    with pytest.raises(ValueError, match=r"n_segments=41.*at most|n_segments=41.*up to"):
+        MultiJointRobot(n_segments=41, algorithm="jal", rng=0)
+    MultiJointRobot(n_segments=41, algorithm="rtd-q", rng=0)  # only JAL has the joint table

@@ -721,3 +721,25 @@ def test_make_learner_passes_parameters():
     assert type(learner) is WatkinsQLambda
     assert (learner.alpha, learner.gamma, learner.trace_decay) == (0.25, 0.5, 0.75)
     assert learner.traces == "accumulating"
+
+
+@pytest.mark.parametrize("kind", TABLES)
+def test_accumulating_and_replacing_differ_on_a_revisit_with_another_pair_between(kind):
+    """Pairs A=(0,0), B=(1,0), A, C=(1,1); SARSA(λ), α = 0.5, γ = 0.5, λ = 0.5 (γλ = 0.25).
+
+    Rewards are 0 and every next value 0, so only traces tell the rules apart: A's trace
+    when C starts is 0.25·(1 + 0.0625) accumulating and 0.25·1 replacing.
+    """
+    seen = {}
+    for traces in ("accumulating", "replacing"):
+        learner = SarsaLambda(table(kind), alpha=0.5, gamma=0.5, trace_decay=0.5, traces=traces)
+        for state, action in ((0, 0), (1, 0), (0, 0), (1, 1)):
+            learner.start(state, action)
+            learner.receive(Feedback(0.0, 0.0, 0.0))
+            learner.learn()
+        seen[traces] = learner.eligibility
+    # Accumulating: A fades to 0.25, then 0.0625 when A starts again; its second visit adds 1
+    # when C starts (1.0625) and fades by 0.25: 0.265625. B: 1·0.25·0.25 = 0.0625.
+    assert seen["accumulating"] == {(0, 0): 0.265625, (1, 0): 0.0625}
+    # Replacing: A's old trace is dropped at its revisit; its new visit is 1, faded: 0.25.
+    assert seen["replacing"] == {(0, 0): 0.25, (1, 0): 0.0625}

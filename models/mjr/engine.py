@@ -74,7 +74,7 @@ _JOINT_ROW = types.DictType(types.int64, types.float64)
 _TRACE_KEY = types.UniTuple(types.int64, 3)
 
 # Columns of the per-episode output arrays.
-_I_STEPS, _I_SUCCESS, _I_DEADLOCK = range(3)
+_I_STEPS, _I_SUCCESS, _I_DEADLOCK, _I_GUARD = range(4)
 _F_ERROR, _F_FINAL, _F_PATH, _F_STRAIGHT, _F_ROOT = range(5)
 
 
@@ -197,14 +197,20 @@ def _trace_discount(rule, gamma, trace_decay, greedy):
 
 @njit(cache=True)
 def _receive(
-    value, rate, current, trace, abs_sum, weight_sum, reward, next_value, weight, alpha, gamma,
-    has_traces, peng, best,
+    value, rate, current, trace, abs_sum, weight_sum, low, high, slack, reward, next_value,
+    weight, alpha, gamma, has_traces, peng, best,
 ):  # fmt: skip
-    """``TDLearner.receive`` on a learner's step accumulators; returns them updated.
+    """``TDLearner.receive`` on a learner's step accumulators and range; returns them updated.
 
     ``value`` is Q(s_t, a_t) before learning, ``best`` max Q(s_t, ·) (Peng's trace error).
     """
     error = reward + gamma * next_value - value
+    target = value + error
+    if target > high:
+        high = target
+    elif target < low:
+        low = target
+    slack += abs(reward)
     step_rate = weight * alpha
     rate += step_rate
     step = step_rate * error
@@ -215,7 +221,7 @@ def _receive(
         trace += step
     abs_sum += weight * abs(error)
     weight_sum += weight
-    return rate, current, trace, abs_sum, weight_sum
+    return rate, current, trace, abs_sum, weight_sum, low, high, slack
 
 
 @njit(cache=True)
@@ -223,9 +229,18 @@ def _gain_guard(rate, trace_here, current_step, trace_step):
     """``TDLearner.learn``'s guard: a step of gain above 1 is scaled back to gain 1."""
     gain = rate * (1.0 + trace_here)
     if gain > 1.0:
-        current_step /= gain
-        trace_step /= gain
-    return current_step, trace_step
+        return current_step / gain, trace_step / gain, True
+    return current_step, trace_step, False
+
+
+@njit(cache=True)
+def _in_range(value, low, high):
+    """``TDLearner.learn``'s range: ``value`` stopped at [low, high]; and whether it was."""
+    if value > high:
+        return high, True
+    if value < low:
+        return low, True
+    return value, False
 
 
 # ------------------------------------------------------------------- geometry and episodes
@@ -421,10 +436,21 @@ def _start_joint(key, a, discount, previous, has_previous, replacing, cutoff, tr
 
 
 @njit(cache=True)
-def _apply_joint(rows, traces, trace_step):
-    """``SparseTraces.apply``: Q(s, a) += step · e(s, a) in trace order."""
+def _apply_joint(rows, traces, trace_step, low, high):
+    """``SparseTraces.apply``: Q(s, a) += step · e(s, a) in trace order, kept in [low, high].
+
+    The model widens the range to the table's own values first; a table the learner alone
+    wrote lies inside it already, so here that is a no-op.
+    """
+    stopped = False
     for k, e in traces.items():
-        _sparse_add(rows, (k[0], k[1]), k[2], trace_step * e)
+        key = (k[0], k[1])
+        value, hit = _in_range(_sparse_get(rows, key, k[2]) + trace_step * e, low, high)
+        stopped |= hit
+        if key not in rows:
+            rows[key] = Dict.empty(types.int64, types.float64)
+        rows[key][k[2]] = value
+    return stopped
 
 
 @njit(cache=True)
@@ -489,6 +515,10 @@ def _run(
     acc_trace = np.zeros(n_learners)
     acc_abs = np.zeros(n_learners)
     acc_weight = np.zeros(n_learners)
+    # TDLearner's range: [low − slack, high + slack] (DenseQTable's initial value is 0.0).
+    range_low = np.zeros(n_learners)
+    range_high = np.zeros(n_learners)
+    slack = np.zeros(n_learners)
     # Environment-facing learners: those no learner downstream sends feedback to.
     n_environment = n_acting if max_distance == 0 else 1
 
@@ -501,7 +531,7 @@ def _run(
     joint_has_pair = False
 
     turn = np.zeros(n_acting, np.int64)  # this step's rotation of each acting segment
-    ints = np.zeros((min(max_episodes, 1024), 3), np.int64)
+    ints = np.zeros((min(max_episodes, 1024), 4), np.int64)
     floats = np.zeros((min(max_episodes, 1024), 5))
     trail_x = np.zeros(window)
     trail_y = np.zeros(window)
@@ -540,6 +570,7 @@ def _run(
         trail_y[0] = tip_y
         n_pushed = 1
         steps = 0
+        guard_steps = 0
         error_sum = 0.0
         path_length = 0.0
         root_rotation = 0.0
@@ -668,21 +699,32 @@ def _run(
                     acc_has[0] = True
                 has_traces = len(traces) > 0
                 here = _sparse_best(rows, joint_key, n_joint) if peng and has_traces else 0.0
-                acc_rate[0], acc_current[0], acc_trace[0], acc_abs[0], acc_weight[0] = _receive(
+                (
+                    acc_rate[0], acc_current[0], acc_trace[0], acc_abs[0], acc_weight[0],
+                    range_low[0], range_high[0], slack[0],
+                ) = _receive(
                     acc_value[0], acc_rate[0], acc_current[0], acc_trace[0], acc_abs[0],
-                    acc_weight[0], share, chosen if sarsa_style else best, 1.0, alpha, gamma,
-                    has_traces, peng, here,
+                    acc_weight[0], range_low[0], range_high[0], slack[0], share,
+                    chosen if sarsa_style else best, 1.0, alpha, gamma, has_traces, peng, here,
                 )  # fmt: skip
                 # TDLearner.learn
                 error = 0.0
                 if acc_weight[0] != 0.0:
                     trace_here = traces.get((joint_key[0], joint_key[1], joint_action), 0.0)
-                    current_step, trace_step = _gain_guard(
+                    current_step, trace_step, guarded = _gain_guard(
                         acc_rate[0], trace_here, acc_current[0], acc_trace[0]
                     )
+                    low = range_low[0] - slack[0]
+                    high = range_high[0] + slack[0]
                     if trace_step != 0.0:
-                        _apply_joint(rows, traces, trace_step)
-                    _sparse_add(rows, joint_key, joint_action, current_step)
+                        guarded |= _apply_joint(rows, traces, trace_step, low, high)
+                    value, hit = _in_range(
+                        _sparse_get(rows, joint_key, joint_action) + current_step, low, high
+                    )
+                    if joint_key not in rows:
+                        rows[joint_key] = Dict.empty(types.int64, types.float64)
+                    rows[joint_key][joint_action] = value
+                    guard_steps += guarded or hit
                     error = acc_abs[0] / acc_weight[0]
                 total += error
                 error_sum += total / 1
@@ -708,34 +750,37 @@ def _run(
                         here = 0.0
                         if peng and any_trace[j]:
                             here = _max3(q[j, s, 0], q[j, s, 1], q[j, s, 2])
-                        acc_rate[j], acc_current[j], acc_trace[j], acc_abs[j], acc_weight[j] = (
-                            _receive(
-                                acc_value[j], acc_rate[j], acc_current[j], acc_trace[j],
-                                acc_abs[j], acc_weight[j], share,
-                                chosen if sarsa_style else best, 1.0, alpha, gamma,
-                                any_trace[j], peng, here,
-                            )
+                        (
+                            acc_rate[j], acc_current[j], acc_trace[j], acc_abs[j], acc_weight[j],
+                            range_low[j], range_high[j], slack[j],
+                        ) = _receive(
+                            acc_value[j], acc_rate[j], acc_current[j], acc_trace[j],
+                            acc_abs[j], acc_weight[j], range_low[j], range_high[j], slack[j],
+                            share, chosen if sarsa_style else best, 1.0, alpha, gamma,
+                            any_trace[j], peng, here,
                         )  # fmt: skip
                     # TDLearner.learn
                     error = 0.0
                     if acc_weight[j] != 0.0:
                         trace_here = ef[j, s * 3 + a] if any_trace[j] else 0.0
-                        current_step, trace_step = _gain_guard(
+                        current_step, trace_step, guarded = _gain_guard(
                             acc_rate[j], trace_here, acc_current[j], acc_trace[j]
                         )
+                        low = range_low[j] - slack[j]
+                        high = range_high[j] + slack[j]
                         if trace_step != 0.0:
-                            # Q += step · E. Outside the span E = 0 and Q + step·0 = Q (Q never
-                            # holds -0.0), unless the step is not finite: then every entry.
-                            low = span_low[j]
-                            high = span_high[j]
-                            if not math.isfinite(trace_step):
-                                low = 0
-                                high = n_cells
-                            values = qf[j, low:high]
-                            eligible = ef[j, low:high]
+                            # Q += step · E, kept in range. Outside the span E = 0, and
+                            # Q + step·0 = Q (Q never holds -0.0 and the step is finite), which
+                            # lies in range already.
+                            values = qf[j, span_low[j] : span_high[j]]
+                            eligible = ef[j, span_low[j] : span_high[j]]
                             for i in range(values.shape[0]):
-                                values[i] += trace_step * eligible[i]
-                        q[j, s, a] += current_step
+                                values[i], hit = _in_range(
+                                    values[i] + trace_step * eligible[i], low, high
+                                )
+                                guarded |= hit
+                        q[j, s, a], hit = _in_range(q[j, s, a] + current_step, low, high)
+                        guard_steps += guarded or hit
                         error = acc_abs[j] / acc_weight[j]
                     total += error
                     # feedback(reward) to the learners upstream, nearest first
@@ -754,16 +799,15 @@ def _run(
                             here = 0.0
                             if peng and any_trace[i]:
                                 here = _max3(q[i, si, 0], q[i, si, 1], q[i, si, 2])
-                            r, c, t, e, w = _receive(
+                            (
+                                acc_rate[i], acc_current[i], acc_trace[i], acc_abs[i],
+                                acc_weight[i], range_low[i], range_high[i], slack[i],
+                            ) = _receive(
                                 acc_value[i], acc_rate[i], acc_current[i], acc_trace[i],
-                                acc_abs[i], acc_weight[i], reward, next_value, weights[j - i],
-                                alpha, gamma, any_trace[i], peng, here,
+                                acc_abs[i], acc_weight[i], range_low[i], range_high[i],
+                                slack[i], reward, next_value, weights[j - i], alpha, gamma,
+                                any_trace[i], peng, here,
                             )  # fmt: skip
-                            acc_rate[i] = r
-                            acc_current[i] = c
-                            acc_trace[i] = t
-                            acc_abs[i] = e
-                            acc_weight[i] = w
                 error_sum += total / n_acting
 
             steps += 1
@@ -782,13 +826,18 @@ def _run(
         ints[row, _I_STEPS] = steps
         ints[row, _I_SUCCESS] = reached
         ints[row, _I_DEADLOCK] = deadlock
+        ints[row, _I_GUARD] = guard_steps
         mean_error = error_sum / steps
         floats[row, _F_ERROR] = mean_error
         floats[row, _F_FINAL] = final_distance
         floats[row, _F_PATH] = path_length
         floats[row, _F_STRAIGHT] = _distance(start_x, start_y, tip_x, tip_y)
         floats[row, _F_ROOT] = root_rotation
-        # activation.end_episode: traces cleared, no current pair
+        # activation.end_episode: traces cleared, no current pair, the range widened by slack
+        for i in range(n_learners):
+            range_low[i] -= slack[i]
+            range_high[i] += slack[i]
+            slack[i] = 0.0
         if joint:
             traces.clear()
             joint_has_pair = False
@@ -957,6 +1006,7 @@ def run_compiled(rng: int, **model_params: Any) -> EngineResult:
         "PathLength": floats[:, _F_PATH].copy(),
         "StraightDistance": floats[:, _F_STRAIGHT].copy(),
         "RootRotation": floats[:, _F_ROOT].copy(),
+        "GuardSteps": ints[:, _I_GUARD].copy(),
     }
     assert list(columns) == list(EPISODE_COLUMNS)
     tables: list[Any] = [_joint_table(rows, n - 1)] if joint else [table.copy() for table in q]

@@ -28,6 +28,8 @@ class EpisodeStats:
         path_length: Length of the tip's path.
         straight_distance: Distance from the tip's start to its end.
         root_rotation: Total rotation made by the root segment, in degrees.
+        guard_steps: Learning steps (one per learner and time step) whose update the
+            learner's overshoot guard changed (:meth:`mesa_rtd.TDLearner.learn`).
     """
 
     episode: int = 1
@@ -39,6 +41,7 @@ class EpisodeStats:
     path_length: float = 0.0
     straight_distance: float = 0.0
     root_rotation: float = 0.0
+    guard_steps: int = 0
 
     @property
     def mean_rtd_error(self) -> float:
@@ -57,6 +60,7 @@ EPISODE_COLUMNS = {
     "PathLength": "path_length",
     "StraightDistance": "straight_distance",
     "RootRotation": "root_rotation",
+    "GuardSteps": "guard_steps",
 }
 
 

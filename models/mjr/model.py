@@ -54,6 +54,8 @@ from models.mjr.world import (
     point_distance,
 )
 
+#: Most segments a JAL arm may have: its 3^(n − 1) composite actions must fit in an int64.
+MAX_JOINT_SEGMENTS = 40
 #: Heading of the root link: straight up.
 ROOT_HEADING = TURN // 4
 #: Bearing of the default target from the root's pivot, in degrees counter-clockwise from +x.
@@ -142,6 +144,12 @@ class MultiJointRobot(mesa.Model):
         # Every argument is checked before anything is built.
         self.n_segments = check_int("n_segments", n_segments, low=2)
         self.algorithm = check_choice("algorithm", algorithm, ALGORITHMS)
+        if ALGORITHMS[self.algorithm].family == "joint" and self.n_segments > MAX_JOINT_SEGMENTS:
+            raise ValueError(
+                f"n_segments={self.n_segments}: jal's composite action has 3^(n_segments − 1) "
+                f"values, which a 64-bit generator draws only up to n_segments="
+                f"{MAX_JOINT_SEGMENTS}"
+            )
         self.alpha = check_real("alpha", alpha, low=0.0, high=1.0, low_open=True)
         self.gamma = check_real("gamma", gamma, low=0.0, high=1.0)
         self.trace_decay = check_real("trace_decay", trace_decay, low=0.0, high=1.0)
@@ -435,6 +443,10 @@ class MultiJointRobot(mesa.Model):
             segment.reset_episode_error()
         if self.joint_agent is not None:
             self.joint_agent.reset_episode_error()
+        self._guard_mark = self._guard_steps()
+
+    def _guard_steps(self) -> int:
+        return sum(agent.learner.guard_steps for agent in self.activation.agents)
 
     def _is_deadlock(self) -> bool:
         trail = list(self.tip_trail)[-self.deadlock_window :]
@@ -447,6 +459,7 @@ class MultiJointRobot(mesa.Model):
         stats = self.episode
         stats.success = reached
         stats.deadlock = not reached and self._is_deadlock()
+        stats.guard_steps = self._guard_steps() - self._guard_mark
         start = self._episode_start_tip
         stats.straight_distance = point_distance(*start, *self.tip)
         self.last_episode = stats
