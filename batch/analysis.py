@@ -14,7 +14,10 @@ in the tables, the figures and REPRODUCTION.md:
   episode (1 is a straight line), and **root rotation**: the root's total turning, both over the
   final window's successful episodes.
 
-Means come with 95% t-intervals over runs (seeds); shares of runs with Wilson intervals.
+Means come with 95% t-intervals over runs (seeds); shares of runs with Wilson intervals. Every
+interval contains its estimate (rounding and clipping to a measure's range cannot push a bound
+past it), so error bars drawn from them are never negative. Runs are grouped by swept
+parameters with None as a value of its own.
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ _MEASURES = (
     "straightness",
     "root_rotation",
     "root_rotation_per_step",
+    "guard_steps",
 )
 CONVERGENCE_SUCCESS = 0.95
 CONVERGENCE_STEPS = 0.10
@@ -112,8 +116,24 @@ def per_run(frame: pd.DataFrame, *, max_episode_steps: int = 1000) -> pd.DataFra
                 float((won["RootRotation"] / won["Steps"]).mean()) if len(won) else math.nan
             ),
         )
+        if "GuardSteps" in run:  # recorded by models that count overshoot-guard firings
+            row["guard_steps"] = int(run["GuardSteps"].sum())
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _containing(estimate: float, low: float, high: float) -> tuple[float, float, float]:
+    """``(estimate, low, high)`` widened, if need be, so that ``low <= estimate <= high``.
+
+    Rounding can put a bound a hair on the wrong side of its estimate (Wilson's upper bound
+    at n of n is 0.9999999999999999), and clipping to a measure's range can too; an interval
+    that misses its own estimate gives negative error bars, which matplotlib refuses.
+    """
+    if math.isnan(estimate):
+        return (estimate, math.nan, math.nan)
+    low = estimate if math.isnan(low) else min(low, estimate)
+    high = estimate if math.isnan(high) else max(high, estimate)
+    return (estimate, low, high)
 
 
 def mean_ci(
@@ -121,7 +141,16 @@ def mean_ci(
 ) -> tuple[float, float, float]:
     """Mean and 95% t-interval, clipped to the measure's range [low, high].
 
-    The interval collapses to the mean for a single value.
+    The interval collapses to the mean for a single value, and always contains the mean, even
+    where the mean falls a rounding error outside [low, high].
+
+    Args:
+        values: The sample; NaNs are left out.
+        low: Lowest value the measure can take.
+        high: Highest value the measure can take.
+
+    Returns:
+        ``(mean, lower bound, upper bound)``; all NaN for an empty sample.
     """
     values = np.asarray([v for v in values if not math.isnan(v)], dtype=float)
     if values.size == 0:
@@ -130,18 +159,37 @@ def mean_ci(
     if values.size == 1:
         return (mean, mean, mean)
     half = float(stats.t.ppf(0.975, values.size - 1) * values.std(ddof=1) / math.sqrt(values.size))
-    return (mean, max(low, mean - half), min(high, mean + half))
+    return _containing(mean, max(low, mean - half), min(high, mean + half))
 
 
 def wilson(successes: int, n: int) -> tuple[float, float, float]:
-    """Share and 95% Wilson interval of ``successes`` out of ``n``."""
+    """Share and 95% Wilson interval of ``successes`` out of ``n``.
+
+    The bounds are exactly 0 with no success and exactly 1 with no failure, and the interval
+    always contains the share.
+
+    Args:
+        successes: Number of successes, 0 to ``n``.
+        n: Number of trials.
+
+    Returns:
+        ``(share, lower bound, upper bound)``; all NaN when ``n`` is 0.
+
+    Raises:
+        ValueError: If ``successes`` is not within 0…``n``.
+    """
+    if not 0 <= successes <= n:
+        raise ValueError(f"wilson: successes must be within 0…n (n={n}), got {successes}")
     if n == 0:
         return (math.nan, math.nan, math.nan)
     z = 1.959963984540054
     p = successes / n
     center = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (p, max(0.0, center - half), min(1.0, center + half))
+    # At 0 (or n) successes the formula's bound is 0 (or 1) up to rounding: make it exact.
+    low = 0.0 if successes == 0 else max(0.0, center - half)
+    high = 1.0 if successes == n else min(1.0, center + half)
+    return _containing(p, low, high)
 
 
 def _fmt(estimate: tuple[float, float, float], digits: int = 2) -> str:
@@ -159,14 +207,20 @@ def swept_parameters(runs: pd.DataFrame) -> list[str]:
     than one value.
     """
     fixed = {*GROUP, "run", "seed", "iteration", "variant", *_MEASURES}
-    return [c for c in runs.columns if c[:1].islower() and c not in fixed and runs[c].nunique() > 1]
+    # dropna=False: a parameter swept over None and other values (max_influence_distance=none,1)
+    # varies too; None comes back from Parquet as NaN in a numeric column.
+    return [
+        c
+        for c in runs.columns
+        if c[:1].islower() and c not in fixed and runs[c].nunique(dropna=False) > 1
+    ]
 
 
 def summary(runs: pd.DataFrame) -> pd.DataFrame:
     """Per algorithm × n_segments (× swept parameter): headline measures with 95% intervals."""
     keys = [*GROUP, *swept_parameters(runs)]
     rows = []
-    for values, group in runs.groupby(keys, sort=True):
+    for values, group in runs.groupby(keys, sort=True, dropna=False):
         rows.append(
             {
                 **dict(zip(keys, values, strict=True)),
@@ -181,6 +235,8 @@ def summary(runs: pd.DataFrame) -> pd.DataFrame:
                 "final mean RTD error": _fmt(mean_ci(group["final_rtd_error"], 0.0), 3),
             }
         )
+        if "guard_steps" in group:
+            rows[-1]["guard steps (total)"] = int(group["guard_steps"].sum())
     return pd.DataFrame(rows)
 
 

@@ -1,9 +1,10 @@
 """The comparison's figures, drawn with matplotlib and written as PNG and SVG.
 
 Figures are built with matplotlib's object API (no pyplot), so drawing them never changes the
-caller's backend, in a notebook or a worker process. Holds :func:`write_figures` and one
-function per figure, each returning its ``Figure``: :func:`rtd_error_per_episode` (the
-paper's Fig. 8), :func:`success_and_convergence`, :func:`deadlock_rate` and :func:`behaviour`.
+caller's backend, in a notebook or a worker process. Holds :func:`write_figures` (that is,
+:func:`make_figures` then :func:`save_figures`) and one function per figure, each returning
+its ``Figure``: :func:`rtd_error_per_episode` (the paper's Fig. 8),
+:func:`success_and_convergence`, :func:`deadlock_rate` and :func:`behaviour`.
 """
 
 from __future__ import annotations
@@ -35,7 +36,10 @@ def with_variants(frame: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
     frame = frame.copy()
     frame["variant"] = frame["algorithm"].astype(str)
     for name in swept_parameters(runs):
-        frame["variant"] += " " + name + "=" + frame[name].astype(str)
+        # None comes back from Parquet as NaN, which astype(str) keeps missing (pandas 3), and
+        # a missing variant would drop out of every groupby: spell it as the sweep's value.
+        shown = frame[name].map(lambda value: "None" if pd.isna(value) else str(value))
+        frame["variant"] += " " + name + "=" + shown.astype(str)
     return frame
 
 
@@ -104,7 +108,12 @@ def _errorbar_panel(ax, curves: dict[str, pd.DataFrame], ylabel: str) -> None:
         ax.errorbar(
             curve["n"] + offset,
             curve["mean"],
-            yerr=[curve["mean"] - curve["low"], curve["high"] - curve["mean"]],
+            # The intervals contain their estimates (batch.analysis); the clip is a second guard,
+            # since one negative error bar makes matplotlib refuse the whole figure.
+            yerr=[
+                np.clip(curve["mean"] - curve["low"], 0.0, None),
+                np.clip(curve["high"] - curve["mean"], 0.0, None),
+            ],
             label=algorithm,
             marker="o",
             markersize=3,
@@ -160,15 +169,24 @@ def behaviour(runs: pd.DataFrame) -> Figure:
     return _panels(runs[runs["algorithm"].str.startswith("rtd-")], panels, title, 11)
 
 
-def write_figures(frame: pd.DataFrame, runs: pd.DataFrame, out: Path) -> list[Path]:
-    """Every figure into ``out``; returns the files written."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+def make_figures(frame: pd.DataFrame, runs: pd.DataFrame) -> dict[str, Figure]:
+    """Every figure of a sweep, by file name (without suffix), drawn but not written."""
     frame, runs = with_variants(frame, runs), with_variants(runs, runs)  # variants of the sweep
-    figures = {
+    return {
         "fig8_rtd_error": rtd_error_per_episode(frame),
         "success_convergence": success_and_convergence(runs),
         "deadlock": deadlock_rate(runs),
         "behaviour": behaviour(runs),
     }
+
+
+def save_figures(figures: dict[str, Figure], out: Path) -> list[Path]:
+    """Write ``figures`` (from :func:`make_figures`) into ``out``; returns the files written."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     return [path for name, figure in figures.items() for path in _save(figure, out, name)]
+
+
+def write_figures(frame: pd.DataFrame, runs: pd.DataFrame, out: Path) -> list[Path]:
+    """Every figure into ``out``; returns the files written."""
+    return save_figures(make_figures(frame, runs), out)

@@ -1,20 +1,24 @@
 """Tables, figures and REPRODUCTION.md from a saved sweep.
 
-Holds :func:`write_report`, which ``mesa-rtd report`` and ``mesa-rtd compare`` call, and
+Holds :func:`write_report`, which ``mesa-rtd report`` and ``mesa-rtd compare`` call,
+:func:`read_sweep`, which reads a sweep folder and checks it before any analysis, and
 :func:`markdown_table`.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import numbers
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
+import pyarrow as pa
 
 from batch import analysis
-from batch.figures import write_figures
-from batch.store import load
+from batch.figures import make_figures, save_figures
 
 _VERDICT_MARK = {
     "reproduced": "✅ reproduced",
@@ -24,19 +28,205 @@ _VERDICT_MARK = {
     "not tested": "– not tested",
 }
 
+#: Columns of a sweep's rows that the analysis reads, by kind. Models may record more columns
+#: (a new episode reporter, say); only these are required.
+_IDENTITY_COLUMNS = ("run", "algorithm", "n_segments", "seed")
+_NUMBER_COLUMNS = ("Episode", "Steps", "MeanRTDError", "PathLength", "StraightDistance")
+_NUMBER_COLUMNS += ("RootRotation",)
+_FLAG_COLUMNS = ("Success", "Deadlock")
+#: Keys of sweep.json's "sweep" and the JSON type each must have.
+_SWEEP_KEYS = {
+    "algorithms": list,
+    "n_segments": list,
+    "seeds": list,
+    "episodes": int,
+    "parameters": dict,
+}
+#: Keys a finished sweep adds to sweep.json, which REPRODUCTION.md quotes.
+_FINAL_KEYS = {
+    "runs": int,
+    "rows": int,
+    "wall_seconds": numbers.Real,
+    "mesa_rtd": str,
+    "mesa": str,
+}
+
 
 def markdown_table(frame: pd.DataFrame) -> str:
     """A GitHub-flavoured Markdown table of ``frame``."""
     header = "| " + " | ".join(map(str, frame.columns)) + " |"
     rule = "|" + "|".join("---" for _ in frame.columns) + "|"
-    rows = ["| " + " | ".join(map(str, row)) + " |" for row in frame.itertuples(index=False)]
+    rows = ["| " + " | ".join(map(_cell, row)) + " |" for row in frame.itertuples(index=False)]
     return "\n".join([header, rule, *rows])
+
+
+def _cell(value: Any) -> str:
+    # A parameter swept over None comes back from Parquet as NaN: show what the sweep was given.
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "None"
+    return str(value)
+
+
+def _one_line(error: BaseException) -> str:
+    return " ".join(str(error).split()) or type(error).__name__
+
+
+def _is_type(value: Any, kind: type) -> bool:
+    # JSON's true/false are Python bools, which are ints too: a count must not be a bool.
+    return isinstance(value, kind) and not isinstance(value, bool)
+
+
+def _comparable(value: Any) -> Any:
+    """A value as sweep.json and Parquet both hold it, to compare the two.
+
+    None for None and NaN, floats for numbers (an int parameter comes back from Parquet as a
+    float beside a None), the text itself or its JSON for anything else.
+    """
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if value is None or (isinstance(value, numbers.Real) and math.isnan(value)):
+        return None
+    if isinstance(value, numbers.Real):
+        return float(value)
+    return value if isinstance(value, str) else json.dumps(value, sort_keys=True, default=str)
+
+
+def _shown(values: Any) -> str:
+    shown = sorted({_cell(v.item() if isinstance(v, np.generic) else v) for v in values})
+    text = ", ".join(shown)
+    return f"[{text[:200]}…]" if len(text) > 200 else f"[{text}]"
+
+
+def read_sweep(data: Path, *, reproduction: bool = False) -> tuple[pd.DataFrame, dict[str, Any]]:
+    """Read a sweep folder's ``results.parquet`` and ``sweep.json``, and check them together.
+
+    Args:
+        data: A sweep's output folder.
+        reproduction: Also require the keys a finished sweep writes, which REPRODUCTION.md
+            quotes.
+
+    Returns:
+        The rows and the contents of ``sweep.json``.
+
+    Raises:
+        ValueError: Naming the file and what is wrong with it: missing or unreadable, not
+            Parquet or not JSON, missing columns or keys, or the two files describe different
+            sweeps.
+    """
+    data = Path(data)
+    table, described = data / "results.parquet", data / "sweep.json"
+    if not table.is_file():
+        raise ValueError(f"{data} holds no results.parquet: is it the --out of a finished sweep?")
+    if not described.is_file():
+        raise ValueError(f"{data} holds no sweep.json: is it the --out of a finished sweep?")
+    try:
+        frame = pd.read_parquet(table)
+    except (OSError, ValueError, NotImplementedError, pa.ArrowException) as error:
+        raise ValueError(f"{table}: cannot read it as Parquet ({_one_line(error)})") from None
+    try:
+        meta = json.loads(described.read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError) as error:
+        raise ValueError(f"{described}: cannot read it as JSON ({_one_line(error)})") from None
+    _check_meta(meta, described, reproduction=reproduction)
+    _check_frame(frame, meta, table, described)
+    return frame, meta
+
+
+def _check_meta(meta: Any, path: Path, *, reproduction: bool) -> None:
+    sweep = meta.get("sweep") if isinstance(meta, dict) else None
+    if not isinstance(sweep, dict):
+        raise ValueError(f'{path} holds no sweep description (a "sweep" object)')
+    missing = [key for key in _SWEEP_KEYS if key not in sweep]
+    if missing:
+        raise ValueError(f"{path}: the sweep lacks the keys {', '.join(missing)}")
+    for key, kind in _SWEEP_KEYS.items():
+        if not _is_type(sweep[key], kind):
+            raise ValueError(f"{path}: sweep.{key} must be a {kind.__name__}, got {sweep[key]!r}")
+    for key in ("algorithms", "n_segments", "seeds"):
+        if not sweep[key]:
+            raise ValueError(f"{path}: sweep.{key} is empty")
+    for name, values in sweep["parameters"].items():
+        if not isinstance(values, list) or not values:
+            raise ValueError(f"{path}: sweep.parameters.{name} must be a non-empty list")
+    if reproduction:
+        missing = [key for key in _FINAL_KEYS if key not in meta]
+        if missing:
+            raise ValueError(
+                f"{path} lacks {', '.join(missing)}, which --reproduction needs: the sweep "
+                "did not finish (finish it with mesa-rtd sweep --resume)"
+            )
+    for key, kind in _FINAL_KEYS.items():
+        if key in meta and not _is_type(meta[key], kind):
+            raise ValueError(f"{path}: {key} must be a {kind.__name__}, got {meta[key]!r}")
+    if not isinstance(meta.get("ran_on", ""), str):
+        raise ValueError(f"{path}: ran_on must be text, got {meta['ran_on']!r}")
+
+
+def _check_frame(frame: pd.DataFrame, meta: dict[str, Any], table: Path, described: Path) -> None:
+    sweep = meta["sweep"]
+    parameters = list(sweep["parameters"])
+    required = [*_IDENTITY_COLUMNS, *parameters, *_NUMBER_COLUMNS, *_FLAG_COLUMNS]
+    missing = [c for c in required if c not in frame.columns]
+    if missing:
+        raise ValueError(f"{table} lacks the columns {', '.join(missing)}, which the report needs")
+    for column in (*_IDENTITY_COLUMNS[:1], *_IDENTITY_COLUMNS[2:], *_NUMBER_COLUMNS):
+        if pd.api.types.is_bool_dtype(frame[column]) or not pd.api.types.is_numeric_dtype(
+            frame[column]
+        ):
+            raise ValueError(f"{table}: column {column} must hold numbers ({frame[column].dtype})")
+    for column in _FLAG_COLUMNS:
+        if not pd.api.types.is_bool_dtype(frame[column]):
+            raise ValueError(
+                f"{table}: column {column} must hold true/false ({frame[column].dtype})"
+            )
+    if frame.empty:
+        raise ValueError(f"{table} holds no rows")
+    mismatch = f"{table} and {described} come from different sweeps"
+    # A lower-case column is a run's parameter (the reporters are capitalised): each must be
+    # one sweep.json lists, or runs of different settings would be pooled.
+    unlisted = [
+        c for c in frame.columns if c[:1].islower() and c not in {*_IDENTITY_COLUMNS, *parameters}
+    ]
+    if unlisted:
+        raise ValueError(f"{mismatch}: the data vary {', '.join(unlisted)}, sweep.json does not")
+    for column, values in [
+        ("algorithm", sweep["algorithms"]),
+        ("n_segments", sweep["n_segments"]),
+        ("seed", sweep["seeds"]),
+        *[(name, sweep["parameters"][name]) for name in parameters],
+    ]:
+        held = frame[column].unique()
+        if {_comparable(v) for v in held} != {_comparable(v) for v in values}:
+            raise ValueError(
+                f"{mismatch}: {column} is {_shown(held)} in the data, {_shown(values)} in "
+                "sweep.json"
+            )
+    expected = math.prod(
+        len(v) for v in (sweep["algorithms"], sweep["n_segments"], sweep["seeds"])
+    ) * math.prod(len(v) for v in sweep["parameters"].values())
+    runs = set(frame["run"].unique())
+    if runs != set(range(expected)) or meta.get("runs", expected) != expected:
+        raise ValueError(
+            f"{mismatch}: the data hold {len(runs)} runs numbered {min(runs)}…{max(runs)}, "
+            f"sweep.json describes {meta.get('runs', expected)} (0…{expected - 1})"
+        )
+    lengths = frame.groupby("run").size()
+    if (lengths != sweep["episodes"]).any():
+        odd = int(lengths[lengths != sweep["episodes"]].index[0])
+        raise ValueError(
+            f"{mismatch}: run {odd} has {lengths[odd]} episodes in the data, sweep.json says "
+            f"{sweep['episodes']}"
+        )
+    if meta.get("rows", len(frame)) != len(frame):
+        raise ValueError(f"{mismatch}: the data hold {len(frame)} rows, sweep.json {meta['rows']}")
 
 
 def write_report(
     data: Path, out: Path | None = None, *, reproduction: Path | None = None
 ) -> dict[str, Any]:
     """Analyse the sweep saved in ``data`` and write its tables and figures.
+
+    Everything is read, checked and drawn before the first file is written.
 
     Args:
         data: A sweep's output folder (``results.parquet`` and ``sweep.json``).
@@ -47,23 +237,34 @@ def write_report(
         ``{"summary": DataFrame, "runs": DataFrame, "claims": [...], "files": [...]}``.
 
     Raises:
-        ValueError: If ``data`` holds no readable sweep.
+        ValueError: If ``data`` holds no readable sweep, its two files do not agree, or the
+            report cannot be written where asked.
     """
-    frame, meta = load(data)
     out = Path(data if out is None else out)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is a file, not a folder")
+    if reproduction is not None:
+        reproduction = Path(reproduction)
+        if not reproduction.parent.is_dir():
+            raise ValueError(f"--reproduction {reproduction}: no folder {reproduction.parent}")
+        if reproduction.is_dir():
+            raise ValueError(f"--reproduction {reproduction} is a folder; name a file")
+    frame, meta = read_sweep(data, reproduction=reproduction is not None)
     runs = analysis.per_run(frame)
     table = analysis.summary(runs)
     claims = analysis.claims(runs)
-    files = write_figures(frame, runs, out)
-    runs.to_csv(out / "runs.csv", index=False)
-    table.to_csv(out / "summary.csv", index=False)
-    (out / "summary.md").write_text(markdown_table(table) + "\n")
-    files += [out / "runs.csv", out / "summary.csv", out / "summary.md"]
-    if reproduction is not None:
-        reproduction = Path(reproduction)
-        reproduction.write_text(_reproduction(meta, table, claims, files, reproduction.parent))
-        files.append(reproduction)
+    figures = make_figures(frame, runs)
+    try:
+        files = save_figures(figures, out)
+        runs.to_csv(out / "runs.csv", index=False)
+        table.to_csv(out / "summary.csv", index=False)
+        (out / "summary.md").write_text(markdown_table(table) + "\n")
+        files += [out / "runs.csv", out / "summary.csv", out / "summary.md"]
+        if reproduction is not None:
+            reproduction.write_text(_reproduction(meta, table, claims, files, reproduction.parent))
+            files.append(reproduction)
+    except OSError as error:
+        raise ValueError(f"cannot write the report into {out} ({_one_line(error)})") from None
     return {"summary": table, "runs": runs, "claims": claims, "files": files}
 
 

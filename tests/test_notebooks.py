@@ -1,4 +1,8 @@
-"""The notebooks run top to bottom (with small sizes) and are stored without outputs."""
+"""The notebooks run top to bottom, with small sizes and as shipped, and are stored without outputs.
+
+The shipped sizes take about a minute per notebook on two cores (01: ~50 s, 02: ~30 s), so the
+suite runs them as they are: a reader who opens a notebook runs exactly these cells.
+"""
 
 from pathlib import Path
 
@@ -32,10 +36,12 @@ def test_every_notebook_is_covered():
     assert sorted(p.name for p in NOTEBOOKS.glob("*.ipynb")) == sorted(SMALL)
 
 
-@pytest.mark.parametrize("name", sorted(SMALL))
-def test_notebook_runs_top_to_bottom(name):
+def execute(name, parameters=None):
+    """Run a notebook, with its parameters cell replaced by ``parameters`` if given."""
     notebook = nbformat.read(NOTEBOOKS / name, as_version=4)
-    parameters_cell(notebook).source = SMALL[name]
+    cell = parameters_cell(notebook)
+    if parameters is not None:
+        cell.source = parameters
     client = NotebookClient(
         notebook,
         timeout=600,
@@ -51,6 +57,18 @@ def test_notebook_runs_top_to_bottom(name):
         if "image/png" in output.get("data", {})
     ]
     assert len(images) >= 2, "the figures were not drawn inline"
+
+
+@pytest.mark.parametrize("name", sorted(SMALL))
+def test_notebook_runs_top_to_bottom(name):
+    execute(name, SMALL[name])
+
+
+@pytest.mark.parametrize("name", sorted(SMALL))
+def test_notebook_runs_with_its_shipped_parameters(name):
+    # The sizes a reader runs: 01 as shipped crashed in its figures ('yerr' must not contain
+    # negative values) while the small sizes passed.
+    execute(name)
 
 
 @pytest.mark.parametrize("name", sorted(SMALL))
