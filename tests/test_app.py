@@ -1,6 +1,9 @@
 """The Solara page, rendered without a browser (as Mesa's own visualization tests do)."""
 
 import inspect
+import logging
+import threading
+import time
 from typing import ClassVar
 
 import ipyvuetify as v
@@ -25,6 +28,17 @@ class RecordingRobot(MultiJointRobot):
     __init__.__signature__ = inspect.signature(MultiJointRobot.__init__)
 
 
+_pages = []
+
+
+@pytest.fixture(autouse=True)
+def close_pages():
+    """Close each test's pages: mesa's force_update would redraw every page still open."""
+    yield
+    while _pages:
+        _pages.pop().close()
+
+
 def fresh_page(**kwargs):
     model = RecordingRobot(rng=3, max_episodes=10**6, **kwargs)
     page = mjr_app.SolaraViz(
@@ -38,6 +52,7 @@ def fresh_page(**kwargs):
     )
     # The controls live in SolaraViz's sidebar, which only an AppLayout (as on a served page) shows.
     _, rc = solara.render(solara.AppLayout(children=[page]), handle_error=False)
+    _pages.append(rc)
     return model, rc
 
 
@@ -69,31 +84,6 @@ def test_step_button_advances_the_arm():
         button(rc, "Step").click()
     assert model.steps == 5
     assert model.joint_positions != before
-
-
-def test_train_button_trains_then_acts_greedily():
-    model, rc = fresh_page(n_segments=4)
-    rc.find(v.TextField, label="Episodes to train").widget.v_model = "7"
-    button(rc, "Train 7 episodes").click()
-    assert model.episode.episode == 8
-    assert len(model.datacollector.get_model_vars_dataframe()) == 7
-    assert model.greedy
-    assert all(agent.policy.epsilon == 0.0 for agent in model.activation.agents)
-    rc.find(v.Checkbox, label="Greedy policy (ε = 0)").widget.v_model = False
-    assert not model.greedy
-    assert all(agent.policy.epsilon == 0.1 for agent in model.activation.agents)
-    # a second training after watching greedily explores again while it trains
-    model.set_greedy(True)
-    seen = []
-    run_episodes = model.run_episodes
-
-    def spy(n):
-        seen.append(model.greedy)
-        return run_episodes(n)
-
-    model.run_episodes = spy
-    button(rc, "Train 7 episodes").click()
-    assert seen == [False] and model.greedy
 
 
 def test_reset_builds_a_new_model_with_an_integer_seed():
@@ -144,19 +134,411 @@ def test_learning_plots_show_finished_episodes():
     assert [len(ax.lines[0].get_xdata()) for ax in figure.axes] == [5, 5, 5]
 
 
-def test_policy_panel_saves_and_loads(tmp_path):
+# ----------------------------------------------------------------------------- training
+
+
+def wait_for_trainings(timeout=30.0):
+    """Wait until every training started by a page has ended (and reported its end)."""
+    deadline = time.monotonic() + timeout
+    for training in mjr_app.active_trainings():
+        assert training.join(max(0.0, deadline - time.monotonic())), "training did not end"
+    # the end is reported on the training thread right after its loop; let it land
+    while mjr_app.active_trainings() and time.monotonic() < deadline:
+        time.sleep(0.01)
+
+
+@pytest.fixture(autouse=True)
+def no_training_left_behind():
+    """Cancel what a failing test left training, so it does not slow the tests after it."""
+    yield
+    for training in mjr_app.active_trainings():
+        training.cancel()
+        training.join(5.0)
+
+
+def texts(rc):
+    """The strings that solara.Text shows."""
+    spans = rc.find(v.Html, tag="span")
+    return [c for html in spans for c in html.widget.children if isinstance(c, str)]
+
+
+def episodes_field(rc):
+    return rc.find(v.TextField, label="Episodes to train").widget
+
+
+def alert_texts(rc):
+    return [alert.widget.children[0] for alert in rc.find(v.Alert)]
+
+
+def click_within(widget, seconds):
+    """Click ``widget`` on another thread; whether the click returned within ``seconds``."""
+    clicker = threading.Thread(target=widget.click, daemon=True)
+    clicker.start()
+    clicker.join(seconds)
+    return not clicker.is_alive()
+
+
+def test_train_button_trains_in_the_background_then_acts_greedily():
+    model, rc = fresh_page(n_segments=4)
+    episodes_field(rc).v_model = "7"
+    button(rc, "Train 7 episodes").click()
+    wait_for_trainings()
+    assert model.episode.episode == 8
+    assert len(model.datacollector.get_model_vars_dataframe()) == 7
+    assert model.greedy
+    assert all(agent.policy.epsilon == 0.0 for agent in model.activation.agents)
+    assert "Trained episodes 1–7; now acting greedily" in " ".join(alert_texts(rc))
+    rc.find(v.Checkbox, label="Greedy policy (ε = 0)").widget.v_model = False
+    assert not model.greedy
+    assert all(agent.policy.epsilon == 0.1 for agent in model.activation.agents)
+    # a second training after watching greedily explores again while it trains
+    model.set_greedy(True)
+    seen = []
+    run_episodes = model.run_episodes
+
+    def spy(n):
+        seen.append(model.greedy)
+        return run_episodes(n)
+
+    model.run_episodes = spy
+    button(rc, "Train 7 episodes").click()
+    wait_for_trainings()
+    assert seen == [False] * 7 and model.greedy
+    assert model.episode.episode == 15
+
+
+@pytest.mark.parametrize("text", ["0", "-3", "10001", "100000000"])
+def test_train_refuses_episodes_out_of_bounds(text):
+    model, rc = fresh_page(n_segments=4)
+    episodes_field(rc).v_model = text
+    assert mjr_app.EPISODES_RULE in alert_texts(rc)
+    train = button(rc, "Train")
+    assert train.disabled
+    train.click()  # a crafted client can send the click of a disabled button
+    assert not mjr_app.active_trainings()
+    assert model.episode.episode == 1
+    with pytest.raises(ValueError, match="from 1 to 10,000"):
+        mjr_app.Training(model, int(text))
+
+
+def test_training_keeps_the_page_responsive_and_can_be_cancelled(policies):
+    model, rc = fresh_page(n_segments=5)
+    save_as(rc, "before")
+    episodes_field(rc).v_model = "10000"
+    # Before training ran in the background, this click returned only after 10,000 episodes.
+    assert click_within(button(rc, "Train 10,000 episodes"), 5.0)
+    (training,) = mjr_app.active_trainings()
+    deadline = time.monotonic() + 20
+    while rc.find(v.ProgressLinear).widget.value == 0 and time.monotonic() < deadline:
+        time.sleep(0.05)  # the progress shown grows while it trains
+    assert rc.find(v.ProgressLinear).widget.value > 0
+    assert any(t.endswith("of 10,000 episodes done.") for t in texts(rc))
+    # the rest of the page answers meanwhile; the panel's own controls wait for the end
+    assert button(rc, "Save policy").disabled and button(rc, "Load policy").disabled
+    steps = model.steps
+    assert click_within(button(rc, "Step"), 5.0) and model.steps > steps
+    started = time.monotonic()
+    button(rc, "Cancel training").click()
+    assert training.join(2.0), "a cancel must take effect within an episode"
+    wait_for_trainings()
+    assert time.monotonic() - started < 2.0
+    assert training.outcome == "cancelled" and 0 < training.done < 10_000
+    assert model.greedy
+    assert any(t.startswith("Training cancelled after") for t in alert_texts(rc))
+    assert not button(rc, "Train 10,000 episodes").disabled
+
+
+def test_reset_cancels_the_training_of_the_old_model():
+    _model, rc = fresh_page(n_segments=5)
+    episodes_field(rc).v_model = "10000"
+    button(rc, "Train 10,000 episodes").click()
+    (training,) = mjr_app.active_trainings()
+    button(rc, "Reset").click()
+    assert training.join(2.0) and training.outcome == "cancelled"
+    assert not any("cancelled" in t for t in alert_texts(rc))  # nothing about the old arm
+    assert not button(rc, "Train 10,000 episodes").disabled
+
+
+def test_training_steps_and_drawings_take_one_lock():
+    # SolaraViz's Step and Play step the model on their own threads while a training runs:
+    # every step holds the model's lock, so no two steps interleave.
+    model = MultiJointRobot(n_segments=4, rng=0, max_episodes=10**6)
+    training = mjr_app.Training(model, 10_000)
+    lock = mjr_app._step_lock(model)
+    with lock:
+        training.start()
+        time.sleep(0.3)
+        held = model.steps
+        time.sleep(0.3)
+        assert model.steps == held  # the training waits for the lock
+    deadline = time.monotonic() + 5
+    while model.steps == held and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert model.steps > held
+    training.cancel()
+    assert training.join(2.0)
+    assert mjr_app._step_lock(model) is lock  # installed once
+
+
+def test_training_stops_when_the_model_stops():
+    model, rc = fresh_page(n_segments=4)
+    model.max_episodes = 3
+    episodes_field(rc).v_model = "50"
+    button(rc, "Train 50 episodes").click()
+    wait_for_trainings()
+    assert model.episode.episode == 4
+    assert any("The model stopped after 3 episodes" in t for t in alert_texts(rc))
+
+
+# ------------------------------------------------------------------------- policy files
+
+
+@pytest.fixture
+def policies(tmp_path, monkeypatch):
+    """An empty policy folder named by MESA_RTD_POLICY_DIR; the working directory elsewhere."""
+    folder = tmp_path / "server" / "policies"
+    monkeypatch.setenv(mjr_app.POLICY_DIR_ENV, str(folder))
+    folder.parent.mkdir(parents=True)
+    monkeypatch.chdir(folder.parent)
+    return folder
+
+
+def save_as(rc, name):
+    rc.find(v.TextField, label="Policy file name").widget.v_model = name
+    button(rc, "Save policy").click()
+
+
+def choose(rc, name):
+    """Select ``name`` for loading, as a crafted client may: any string, listed or not."""
+    rc.find(v.Select, label="Saved policy").widget.v_model = name
+
+
+def files_under(root):
+    return sorted(str(p.relative_to(root)) for p in root.rglob("*"))
+
+
+def test_policy_panel_saves_and_loads_in_the_policy_folder(policies):
     model, rc = fresh_page(n_segments=4)
     model.run_episodes(5)
-    field = rc.find(v.TextField, label="Policy file").widget
-    field.v_model = str(tmp_path / "arm.npz")
-    button(rc, "Save policy").click()
-    assert (tmp_path / "arm.npz").is_file()
+    assert "No policy saved yet." in texts(rc)
+    save_as(rc, "arm")
+    assert (policies / "arm.npz").is_file()
+    assert alert_texts(rc) == ["Saved arm.npz in the policy folder."]
+    save_as(rc, "other.npz")
+    assert rc.find(v.Select, label="Saved policy").widget.items == ["arm.npz", "other.npz"]
     saved = model.learners[0].learner.values.array.copy()
     model.run_episodes(5)
     assert not np.array_equal(model.learners[0].learner.values.array, saved)
+    choose(rc, "arm.npz")
     button(rc, "Load policy").click()
     assert np.array_equal(model.learners[0].learner.values.array, saved)
     assert model.greedy
-    field.v_model = str(tmp_path / "missing.npz")
+    assert alert_texts(rc) == ["Loaded arm.npz; acting greedily: press Step or Play to watch."]
+
+
+def test_default_policy_folder_is_out_policies_under_the_working_directory(tmp_path, monkeypatch):
+    monkeypatch.delenv(mjr_app.POLICY_DIR_ENV, raising=False)
+    monkeypatch.chdir(tmp_path)
+    assert mjr_app.policy_folder() == (tmp_path / "out" / "policies").resolve()
+    monkeypatch.setenv(mjr_app.POLICY_DIR_ENV, "")  # empty counts as unset
+    assert mjr_app.policy_folder() == (tmp_path / "out" / "policies").resolve()
+    _model, rc = fresh_page(n_segments=4)
+    save_as(rc, "arm")
+    assert files_under(tmp_path) == ["out", "out/policies", "out/policies/arm.npz"]
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "../outside/x/../made/up/dirs/f",
+        "../f",
+        "sub/f",
+        "/tmp/f",
+        "..",
+        ".",
+        ".hidden",
+        "",
+        "   ",
+        "a" * 101,
+        "f\nx",
+        "f g",
+        "f\x00",
+        "fé",
+        "C:\\f",
+    ],
+)
+def test_save_refuses_anything_but_a_bare_name(policies, name):
+    _model, rc = fresh_page(n_segments=4)
+    before = files_under(policies.parent.parent)
+    save_as(rc, name)
+    assert alert_texts(rc) == [mjr_app.NAME_RULE]
+    assert files_under(policies.parent.parent) == before  # nothing written, no folder made
+
+
+def test_load_refuses_every_bad_path_with_one_message(policies, tmp_path, caplog):
+    model, rc = fresh_page(n_segments=4)
+    save_as(rc, "good")
+    (policies / "text.npz").write_text("not a policy\n")
+    (policies / "folder.npz").mkdir()
+    other = MultiJointRobot(n_segments=5, rng=0)
+    other.save_policy(policies / "five.npz")  # another arm's: it does not fit
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    other4 = MultiJointRobot(n_segments=4, rng=1)
+    other4.save_policy(outside / "victim.npz")
+    (policies / "link.npz").symlink_to(outside / "victim.npz")
+    (policies / "loop.npz").symlink_to(policies / "loop.npz")
+    names = [
+        "missing.npz",
+        "../../../../../../etc/passwd",
+        "/etc/passwd",
+        "../outside/victim.npz",
+        "text.npz",
+        "folder.npz",
+        "five.npz",
+        "link.npz",  # a symlink to a good policy, but outside the folder
+        "loop.npz",
+        "",
+        "a" * 1000,
+    ]
+    button(rc, "Refresh list").click()
+    # the symlink out and the folder are not offered at all
+    assert rc.find(v.Select, label="Saved policy").widget.items == [
+        "five.npz",
+        "good.npz",
+        "text.npz",
+    ]
+    before = model.learners[0].learner.values.array.copy()
+    shown = set()
+    with caplog.at_level(logging.WARNING, logger="models.mjr.app"):
+        for name in names:
+            choose(rc, name)
+            button(rc, "Load policy").click()
+            shown.update(alert_texts(rc))
+            # the same without the panel's check that the name is listed
+            ok, message = mjr_app.load_policy_file(model, name)
+            assert not ok
+            shown.add(message)
+    assert shown == {mjr_app.LOAD_REFUSED}
+    assert not model.greedy
+    assert np.array_equal(model.learners[0].learner.values.array, before)
+    # the detail is in the server's log, not on the page
+    logged = caplog.text
+    assert "does not exist" in logged and "outside" in logged and "n_segments" in logged
+    # and the good one still loads
+    choose(rc, "good.npz")
     button(rc, "Load policy").click()
-    assert "does not exist" in rc.find(v.Alert).widget.children[0]
+    assert model.greedy
+
+
+def test_save_refuses_a_symlink_out_of_the_folder(policies, tmp_path):
+    _model, rc = fresh_page(n_segments=4)
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me\n")
+    policies.mkdir()
+    (policies / "link.npz").symlink_to(victim)
+    save_as(rc, "link")
+    assert alert_texts(rc) == [mjr_app.SAVE_REFUSED]
+    assert victim.read_text() == "keep me\n"
+    (policies / "loop.npz").symlink_to(policies / "loop.npz")
+    save_as(rc, "loop")
+    assert alert_texts(rc) == [mjr_app.SAVE_REFUSED]
+
+
+def test_save_failure_shows_one_line_and_logs_it(policies, caplog):
+    policies.parent.joinpath("policies").write_text("a file where the folder should be\n")
+    _model, rc = fresh_page(n_segments=4)
+    with caplog.at_level(logging.ERROR, logger="models.mjr.app"):
+        save_as(rc, "arm")
+    assert alert_texts(rc) == [mjr_app.SAVE_REFUSED]
+    assert "could not save policy file 'arm'" in caplog.text
+
+
+def deeply_nested_policy(path):
+    """An .npz whose JSON document nests 100,000 lists deep (a RecursionError when parsed)."""
+    document = np.frombuffer(b"[" * 100_000 + b"]" * 100_000, dtype=np.uint8)
+    with open(path, "wb") as stream:
+        np.savez_compressed(stream, document=document)
+
+
+def test_crafted_policy_file_gives_the_message_not_a_traceback(policies, caplog):
+    model, rc = fresh_page(n_segments=4)
+    policies.mkdir()
+    deeply_nested_policy(policies / "crafted.npz")
+    button(rc, "Refresh list").click()
+    choose(rc, "crafted.npz")
+    with caplog.at_level(logging.WARNING, logger="models.mjr.app"):
+        button(rc, "Load policy").click()
+    assert alert_texts(rc) == [mjr_app.LOAD_REFUSED]
+    assert "crafted.npz" in caplog.text
+    button(rc, "Step").click()  # the page still works
+    assert model.steps == 1
+
+
+@pytest.mark.parametrize(
+    "error", [RuntimeError("boom"), MemoryError(), RecursionError(), KeyError("x"), TypeError()]
+)
+def test_any_loading_error_gives_the_message(policies, monkeypatch, caplog, error):
+    # A crafted file may make the loader raise anything; the panel shows its one message.
+    model, rc = fresh_page(n_segments=4)
+    save_as(rc, "arm")
+
+    def explode(path):
+        raise error
+
+    monkeypatch.setattr(model, "load_policy", explode)
+    with caplog.at_level(logging.ERROR, logger="models.mjr.app"):
+        button(rc, "Load policy").click()
+    assert alert_texts(rc) == [mjr_app.LOAD_REFUSED]
+    assert type(error).__name__ in caplog.text  # the traceback is logged on the server
+    assert not model.greedy
+
+
+def test_policy_path_and_listing(tmp_path):
+    folder = tmp_path / "p"
+    folder.mkdir()
+    assert mjr_app.policy_path("arm", folder) == folder.resolve() / "arm.npz"
+    assert mjr_app.policy_path(" arm.npz ", folder) == folder.resolve() / "arm.npz"
+    assert mjr_app.policy_path("arm.v2", folder) == folder.resolve() / "arm.v2.npz"
+    for bad in ["a/b", "..", "../a", "/a", ".a", "", None, 5]:
+        with pytest.raises(mjr_app.PolicyPathError):
+            mjr_app.policy_path(bad, folder)
+    (folder / "b.npz").write_bytes(b"x")
+    (folder / "a.npz").write_bytes(b"x")
+    (folder / ".a.npz.tmp123.tmp").write_bytes(b"x")  # a save under way
+    (folder / "notes.txt").write_text("x")
+    (folder / "sub.npz").mkdir()
+    (folder / "in.npz").symlink_to(folder / "a.npz")  # stays inside: fine
+    (folder / "out.npz").symlink_to(tmp_path / "elsewhere.npz")
+    (tmp_path / "elsewhere.npz").write_bytes(b"x")
+    (folder / "loop.npz").symlink_to(folder / "loop.npz")
+    (folder / "dangling.npz").symlink_to(folder / "gone.npz")
+    assert mjr_app.list_policies(folder) == ["a.npz", "b.npz", "in.npz"]
+    assert mjr_app.list_policies(tmp_path / "missing") == []
+
+
+def test_step_lock_is_handed_over_to_a_waiting_thread():
+    # The training thread releases the lock after each step and takes it again at once; a thread
+    # waiting for it (the Step button's, a drawing's) must get it in between, not starve.
+    lock = mjr_app._StepLock()
+    got = threading.Event()
+
+    def waiter():
+        with lock:
+            got.set()
+            time.sleep(0.2)
+
+    lock.__enter__()
+    other = threading.Thread(target=waiter, daemon=True)
+    other.start()
+    deadline = time.monotonic() + 5
+    while lock._waiting == 0 and time.monotonic() < deadline:
+        time.sleep(0.001)
+    lock.__exit__(None, None, None)
+    taken_back = lock._lock.acquire(blocking=False)  # what the training's next step does
+    if taken_back:
+        lock._lock.release()
+    assert got.is_set() and not taken_back
+    other.join(5)
+    with lock, lock:  # reentrant: a drawing inside a step does not deadlock
+        pass

@@ -10,6 +10,8 @@ from __future__ import annotations
 import io
 import os
 import re
+import signal
+import subprocess
 import time
 
 import pytest
@@ -145,3 +147,65 @@ def test_solaraviz_step_redraws_the_arm(tmp_path):
                 f"the arm drawing looks the same after {STEPS} steps "
                 f"({changed:.3%} of its pixels differ, need > {MIN_CHANGED:.1%})"
             )
+
+
+TRAIN_EPISODES = 10_000  # the page's bound; minutes of training at 5 segments
+SIGNAL_EXIT_TIMEOUT = 5.0  # s, for the server to end after SIGTERM or SIGINT while it trains
+PROGRESS_TEXT = re.compile(r"^Training: [\d,]+ of 10,000 episodes done\.$")
+
+
+@pytest.mark.browser
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_server_ends_on_a_signal_while_the_page_trains(tmp_path, sig):
+    """The server ends within seconds of SIGTERM (or Ctrl-C) while the page trains.
+
+    Training used to run on the server's event loop, which then never got to its shutdown;
+    under SIGINT a training thread that is not a daemon would be waited for at exit.
+    """
+    exe = require_chromium()
+    from playwright.sync_api import expect
+
+    env = {"MESA_RTD_POLICY_DIR": str(tmp_path / "policies")}
+    with solara_server(APP, env=env) as server, chromium_page(exe) as (page, log):
+
+        def fail(what: str) -> None:
+            page.screenshot(path=tmp_path / "page-at-failure.png", full_page=True)
+            pytest.fail(
+                f"{what}\nscreenshots: {tmp_path}\n--- browser problems ---\n"
+                + "\n".join(log.problems() or ["(none)"])
+                + f"\n--- server output (last 6000 chars) ---\n{server.output()[-6000:]}",
+                pytrace=False,
+            )
+
+        page.goto(server.url, wait_until="domcontentloaded")
+        field = page.get_by_label("Episodes to train")
+        missing = _wait_rendered(page, log, {"Episodes to train": field})
+        if missing:
+            fail("the page did not render its training panel")
+        field.fill(str(TRAIN_EPISODES))
+        train = page.get_by_role("button", name=re.compile(r"^\s*Train 10,?000 episodes\s*$"))
+        expect(train).to_be_enabled()
+        train.click()
+
+        # The page answers while it trains: progress shows, and Step steps the arm meanwhile.
+        progress = page.get_by_text(PROGRESS_TEXT)
+        if not _eventually(progress.is_visible, timeout_ms=15_000):
+            fail("no training progress shown within 15 s of clicking Train")
+        first = progress.inner_text()
+        if not _eventually(lambda: progress.inner_text() != first, timeout_ms=10_000):
+            fail(f"the training progress stayed at {first!r}")
+        time_text = page.get_by_text(TIME_TEXT).first
+        shown = time_text.inner_text()
+        page.get_by_role(STEP_BUTTON[0], name=STEP_BUTTON[1], exact=True).click()
+        if not _eventually(lambda: time_text.inner_text() != shown):
+            fail(f"Step did not re-render the page while it trained (still {shown!r})")
+        if not progress.is_visible():
+            fail("the training ended before SIGTERM was sent; the test needs a longer one")
+
+        server.process.send_signal(sig)  # the server alone, as `kill PID` or Ctrl-C does
+        started = time.monotonic()
+        try:
+            server.process.wait(timeout=SIGNAL_EXIT_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            fail(f"the server still ran {SIGNAL_EXIT_TIMEOUT:.0f} s after {sig.name}")
+        assert time.monotonic() - started < SIGNAL_EXIT_TIMEOUT
