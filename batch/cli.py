@@ -13,10 +13,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from batch.executors import EXECUTORS, make_executor
+from batch.executors import EXECUTORS, MAX_WORKERS, Executor, make_executor
 from batch.report import markdown_table, write_report
 from batch.runner import ENGINES, timed_sweep
 from batch.sweep import PAPER_ALGORITHMS, Sweep
+
+#: A sweep file is a few lines; a larger one is not a sweep file (or is /dev/zero).
+MAX_CONFIG_BYTES = 1 << 20
 
 #: The default comparison: sized to finish in a few minutes on two cores.
 COMPARE = {"n_segments": (3, 5, 7, 9), "seeds": 8, "episodes": 200}
@@ -56,10 +59,23 @@ def _positive(text: str) -> int:
     return value
 
 
+def _workers(text: str) -> int:
+    value = _positive(text)
+    if value > MAX_WORKERS:
+        raise argparse.ArgumentTypeError(
+            f"expected at most {MAX_WORKERS} workers, got {value}: each is a process with "
+            "the model loaded"
+        )
+    return value
+
+
 def _common(parser: argparse.ArgumentParser, default_out: str) -> None:
     parser.add_argument("--out", type=Path, default=Path(default_out), help="output folder")
     parser.add_argument(
-        "--processes", type=_positive, default=2, help="worker processes (default 2)"
+        "--processes",
+        type=_workers,
+        default=2,
+        help=f"worker processes (default 2, at most {MAX_WORKERS}; never more than the runs to do)",
     )
     parser.add_argument("--seeds", type=_positive, help="number of seeds (0…N−1)")
     parser.add_argument("--episodes", type=_positive, help="episodes per run")
@@ -139,18 +155,39 @@ def build_parser() -> argparse.ArgumentParser:
 def _read_config(path: Path) -> dict[str, Any]:
     try:
         with path.open("rb") as handle:
-            return tomllib.load(handle)
+            data = handle.read(MAX_CONFIG_BYTES + 1)
     except OSError as error:
         raise ValueError(f"--config {path}: cannot read it ({error.strerror})") from None
+    if len(data) > MAX_CONFIG_BYTES:
+        raise ValueError(
+            f"--config {path}: larger than {MAX_CONFIG_BYTES >> 20} MiB; a sweep file is a few "
+            "lines of TOML"
+        )
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise ValueError(
+            f"--config {path}: not a TOML text file (byte {data[error.start]:#04x} at "
+            f"position {error.start} is not UTF-8)"
+        ) from None
+    try:
+        config = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise ValueError(f"--config {path}: not valid TOML ({error})") from None
+    if "parameters" in config and not isinstance(config["parameters"], dict):
+        # [[parameters]] is an array of tables, `parameters = 5` a number: neither names values.
+        raise ValueError(
+            f"--config {path}: parameters must be a table ([parameters] then NAME = [values…] "
+            f"lines), got {type(config['parameters']).__name__} {config['parameters']!r}"
+        )
+    return config
 
 
 def _stored_sweep(out: Path) -> dict[str, Any]:
     stored = out / "sweep.json"
     try:
         return json.loads(stored.read_text())["sweep"]
-    except (OSError, ValueError, KeyError) as error:
+    except (OSError, ValueError, KeyError, TypeError) as error:
         raise ValueError(f"--resume: {out} holds no readable sweep.json ({error})") from None
 
 
@@ -169,7 +206,11 @@ def _sweep_from(args: argparse.Namespace, defaults: dict[str, Any]) -> Sweep:
         "episodes": args.episodes,
     }
     description.update({k: v for k, v in flags.items() if v is not None})
-    extra = dict(getattr(args, "param", []))
+    extra: dict[str, list[Any]] = {}
+    for name, values in getattr(args, "param", []):
+        if name in extra:
+            raise ValueError(f"--param {name} is given twice; list its values once: {name}=A,B")
+        extra[name] = values
     if extra:
         description["parameters"] = {**description.get("parameters", {}), **extra}
     return Sweep.from_dict(description)
@@ -191,13 +232,19 @@ def _run(args: argparse.Namespace, defaults: dict[str, Any], *, report: bool) ->
         # and report again, rather than refuse the Quick start's command the second time.
         args.resume = True
         print(f"mesa-rtd: {args.out} holds this comparison already; resuming it", flush=True)
-    print(
-        f"mesa-rtd: {sweep.n_runs} runs ({len(sweep.algorithms)} algorithms × "
-        f"{len(sweep.n_segments)} segment counts × {len(sweep.seeds)} seeds"
-        f"{' × parameters' if sweep.parameters else ''}), {sweep.episodes} episodes each, "
-        f"{args.processes} {args.executor} workers, {args.engine} engine → {args.out}",
-        flush=True,
-    )
+
+    def announce(todo: int, capped: Executor) -> None:
+        # Printed once everything is checked and the folder is ready, with the workers that
+        # will really start (no more than the runs to do).
+        print(
+            f"mesa-rtd: {sweep.n_runs} runs ({len(sweep.algorithms)} algorithms × "
+            f"{len(sweep.n_segments)} segment counts × {len(sweep.seeds)} seeds"
+            f"{' × parameters' if sweep.parameters else ''}), {sweep.episodes} episodes each"
+            f"{f', {todo} still to run' if todo != sweep.n_runs else ''}, {capped!r}, "
+            f"{args.engine} engine → {args.out}",
+            flush=True,
+        )
+
     frame, seconds = timed_sweep(
         sweep,
         executor=executor,
@@ -206,6 +253,7 @@ def _run(args: argparse.Namespace, defaults: dict[str, Any], *, report: bool) ->
         out=args.out,
         resume=args.resume,
         overwrite=args.overwrite,
+        announce=announce,
     )
     print(f"mesa-rtd: {len(frame)} rows in {seconds:.1f} s; data in {args.out}")
     if report:
@@ -215,6 +263,15 @@ def _run(args: argparse.Namespace, defaults: dict[str, Any], *, report: bool) ->
         print()
         print(f"mesa-rtd: figures and tables written to {args.out}")
     return 0
+
+
+def _one_line(error: BaseException) -> str:
+    """An error as one line: an OSError names its file and reason."""
+    if isinstance(error, OSError) and error.strerror and error.filename:
+        text = f"{error.filename}: {error.strerror}"
+    else:
+        text = str(error) or type(error).__name__
+    return " ".join(text.split())
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -232,8 +289,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"({claim.key}) {claim.verdict}: {claim.statement}")
         print(f"mesa-rtd: {len(result['files'])} files written to {args.out or args.data}")
         return 0
-    except (ValueError, TypeError) as error:
-        print(f"mesa-rtd: error: {error}", file=sys.stderr)
+    except (ValueError, TypeError, OSError) as error:
+        # OSError: an output that cannot be written (read-only, full disk) or a cluster lost.
+        print(f"mesa-rtd: error: {_one_line(error)}", file=sys.stderr)
         return 2
 
 

@@ -8,22 +8,55 @@ results are the same whatever executes them. No scheduler is built here: Dask an
 
 from __future__ import annotations
 
+import asyncio
+import concurrent.futures
+import copy
 import multiprocessing
 import os
-from collections.abc import Callable, Iterator
+import socket
+from collections.abc import Callable, Iterable, Iterator, Sized
 from typing import Any, Protocol
 
 from mesa_rtd._validation import check_choice, check_int
 
 #: Executor names ``make_executor`` and ``mesa-rtd sweep --executor`` accept.
 EXECUTORS = ("local", "dask", "ray")
+#: The most workers an executor starts on this machine: more would exhaust its memory long
+#: before they helped (each worker is a Python process with the model loaded).
+MAX_WORKERS = 1024
+#: Seconds to wait for a cluster's scheduler before the sweep is refused.
+CONNECT_TIMEOUT = 5.0
 
 
 class Executor(Protocol):
-    """Maps a function over items, yielding results as they finish."""
+    """Maps a function over items, yielding results as they finish.
 
-    def map_unordered(self, function: Callable[[Any], Any], items: list[Any]) -> Iterator[Any]:
+    An executor may also define ``capped(runs)``, returning one that starts no more workers
+    than there are runs, and ``check()``, which raises ``ValueError`` if the cluster it names
+    cannot be reached; :func:`batch.runner.run_sweep` calls both before the output folder is
+    made.
+    """
+
+    def map_unordered(self, function: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:
         """Results of ``function(item)`` for every item, in any order, each exactly once."""
+
+
+def _capped(executor: Any, attribute: str, runs: int) -> Any:
+    """A copy of ``executor`` with at most ``runs`` (≥ 1) workers, marked as capped."""
+    workers = getattr(executor, attribute)
+    runs = max(int(runs), 1)
+    if runs >= workers:
+        return executor
+    smaller = copy.copy(executor)
+    setattr(smaller, attribute, runs)
+    smaller.capped_from = workers
+    return smaller
+
+
+def _cap_note(executor: Any, workers: int) -> str:
+    if getattr(executor, "capped_from", None) is None:
+        return ""
+    return f" (capped at {workers} run{'s' if workers > 1 else ''})"
 
 
 class LocalProcesses:
@@ -33,18 +66,28 @@ class LocalProcesses:
         processes: Worker processes; 1 runs everything in this process.
     """
 
+    capped_from: int | None = None
+
     def __init__(self, processes: int = 1) -> None:
-        self.processes = check_int("processes", processes, low=1)
+        self.processes = check_int("processes", processes, low=1, high=MAX_WORKERS)
 
     def __repr__(self) -> str:
-        return f"{self.processes} local process{'es' if self.processes > 1 else ''}"
+        plural = "es" if self.processes > 1 else ""
+        return f"{self.processes} local process{plural}{_cap_note(self, self.processes)}"
 
-    def map_unordered(self, function: Callable[[Any], Any], items: list[Any]) -> Iterator[Any]:  # noqa: D102
-        if self.processes == 1 or len(items) <= 1:
+    def capped(self, runs: int) -> LocalProcesses:
+        """A copy with no more processes than ``runs`` (or itself, if it has no more)."""
+        return _capped(self, "processes", runs)
+
+    def map_unordered(self, function: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:  # noqa: D102
+        processes = self.processes
+        if isinstance(items, Sized):
+            processes = min(processes, len(items))  # a pool larger than the work only costs
+        if processes <= 1:
             yield from map(function, items)
             return
         # spawn, as mesa.batch_run does: workers start clean whatever the parent imported.
-        with multiprocessing.get_context("spawn").Pool(self.processes) as pool:
+        with multiprocessing.get_context("spawn").Pool(processes) as pool:
             yield from pool.imap_unordered(function, items)
 
 
@@ -61,6 +104,8 @@ class DaskCluster:
         client: An existing ``distributed.Client`` to use instead (not closed here).
     """
 
+    capped_from: int | None = None
+
     def __init__(self, address: str | None = None, workers: int = 2, client: Any = None) -> None:
         try:
             import distributed  # noqa: F401
@@ -69,18 +114,61 @@ class DaskCluster:
                 "--executor dask needs the dask extra: pip install 'mesa-rtd[dask]'"
             ) from None
         self.address = address
-        self.workers = check_int("workers", workers, low=1)
+        self.workers = check_int("workers", workers, low=1, high=MAX_WORKERS)
         self.client = client
 
     def __repr__(self) -> str:
         where = self.address or (
-            "a given client" if self.client else f"{self.workers} local workers"
+            "a given client"
+            if self.client
+            else f"{self.workers} local workers{_cap_note(self, self.workers)}"
         )
         return f"Dask ({where})"
 
-    def map_unordered(self, function: Callable[[Any], Any], items: list[Any]) -> Iterator[Any]:  # noqa: D102
+    def capped(self, runs: int) -> DaskCluster:
+        """A copy whose ``LocalCluster`` has no more workers than ``runs``.
+
+        A running cluster (``address`` or ``client``) is not this executor's to size.
+        """
+        if self.address is not None or self.client is not None:
+            return self
+        return _capped(self, "workers", runs)
+
+    def check(self, timeout: float | None = None) -> None:
+        """Connect to the scheduler once, so that an unreachable one is refused at once.
+
+        Raises:
+            ValueError: If no scheduler answers at ``address`` within ``timeout`` seconds
+                (default :data:`CONNECT_TIMEOUT`).
+        """
+        if self.address is None or self.client is not None:
+            return
+        timeout = CONNECT_TIMEOUT if timeout is None else timeout
+        scheme, _, _ = self.address.rpartition("://")
+        if scheme in ("", "tcp", "tls", "ws", "wss"):
+            check_reachable(self.address, timeout)  # a plain socket: quick, a clear reason
+        # Then ask it who it is, under one deadline: a Client would wait forever on a port
+        # that accepts but never answers, and a refused Client spoils distributed's event loop
+        # for the rest of the process.
+        probe = asyncio.wait_for(_dask_identity(self.address), timeout)
+        try:
+            # In a thread of its own: the caller may be running an event loop (a notebook).
+            with concurrent.futures.ThreadPoolExecutor(1) as thread:
+                identity = thread.submit(asyncio.run, probe).result()
+        except TimeoutError:
+            reason = f"no answer within {timeout:g} s"
+        except (OSError, ValueError, TypeError) as error:
+            reason = " ".join(str(error).split()) or type(error).__name__
+        else:
+            if isinstance(identity, dict) and identity.get("type") == "Scheduler":
+                return
+            reason = "what answers is not a Dask scheduler"
+        raise ValueError(f"--scheduler {self.address}: no Dask scheduler answers there ({reason})")
+
+    def map_unordered(self, function: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:  # noqa: D102
         from distributed import Client, LocalCluster, as_completed
 
+        items = list(items)  # Dask submits every task at once
         if not items:
             return
         if self.client is not None:
@@ -92,7 +180,7 @@ class DaskCluster:
             return
         with (
             LocalCluster(
-                n_workers=self.workers,
+                n_workers=min(self.workers, len(items)),
                 threads_per_worker=1,
                 processes=True,
                 host="127.0.0.1",
@@ -112,6 +200,17 @@ class DaskCluster:
             future.release()
 
 
+async def _dask_identity(address: str) -> Any:
+    from distributed.comm import connect
+
+    comm = await connect(address)
+    try:
+        await comm.write({"op": "identity", "reply": True})
+        return await comm.read()
+    finally:
+        comm.abort()
+
+
 class RayPool:
     """Runs on Ray through ``ray.util.multiprocessing.Pool``, a drop-in process pool.
 
@@ -121,18 +220,34 @@ class RayPool:
         workers: Pool processes.
     """
 
+    capped_from: int | None = None
+
     def __init__(self, address: str | None = None, workers: int = 2) -> None:
         try:
             import ray  # noqa: F401
         except ImportError:
             raise ValueError("--executor ray needs Ray: pip install 'mesa-rtd[ray]'") from None
         self.address = address
-        self.workers = check_int("workers", workers, low=1)
+        self.workers = check_int("workers", workers, low=1, high=MAX_WORKERS)
 
     def __repr__(self) -> str:
-        return f"Ray ({self.address or f'{self.workers} local workers'})"
+        workers = f"{self.workers} workers{_cap_note(self, self.workers)}"
+        return f"Ray ({f'{self.address}, {workers}' if self.address else f'{workers}, local'})"
 
-    def map_unordered(self, function: Callable[[Any], Any], items: list[Any]) -> Iterator[Any]:  # noqa: D102
+    def capped(self, runs: int) -> RayPool:
+        """A copy whose pool has no more processes than ``runs``."""
+        return _capped(self, "workers", runs)
+
+    def check(self, timeout: float | None = None) -> None:
+        """Open a TCP connection to ``address`` (``host:port``), so that a dead one is refused.
+
+        Raises:
+            ValueError: If nothing listens there within ``timeout`` seconds.
+        """
+        if self.address is not None:
+            check_reachable(self.address, CONNECT_TIMEOUT if timeout is None else timeout)
+
+    def map_unordered(self, function: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:  # noqa: D102
         import ray
         from ray.util.multiprocessing import Pool
 
@@ -155,6 +270,35 @@ class RayPool:
         finally:
             if started:
                 ray.shutdown()
+
+
+def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
+    """Refuse a ``[scheme://]host:port`` address that accepts no TCP connection in time.
+
+    ``auto`` (Ray's "the cluster this machine belongs to") is left to the cluster's client.
+
+    Raises:
+        ValueError: Naming the address and why it cannot be reached.
+    """
+    if address == "auto":
+        return
+    _, _, rest = address.rpartition("://")
+    host, sep, port = rest.rstrip("/").rpartition(":")
+    if not (sep and host and port.isascii() and port.isdigit()) or int(port) > 65535:
+        raise ValueError(
+            f"--scheduler {address}: expected [scheme://]host:port (dask: tcp://host:8786, "
+            "ray: host:6379)"
+        )
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
+            pass
+    except TimeoutError:
+        raise ValueError(
+            f"--scheduler {address}: cannot connect (no answer within {timeout:g} s)"
+        ) from None
+    except OSError as error:
+        reason = error.strerror or str(error) or type(error).__name__
+        raise ValueError(f"--scheduler {address}: cannot connect ({reason})") from None
 
 
 def make_executor(

@@ -8,17 +8,21 @@ place and so that every finished run can be stored at once, whichever executor
 
 from __future__ import annotations
 
+import sys
 import time
-from collections.abc import Iterable
+import warnings
+from collections.abc import Callable, Iterable, Iterator
 from functools import partial
 from pathlib import Path
 
 import mesa
 import pandas as pd
 from tqdm.auto import tqdm
+from tqdm.std import TqdmExperimentalWarning
+from tqdm.std import tqdm as console_tqdm
 
 from batch.executors import Executor, LocalProcesses
-from batch.store import SweepFolder
+from batch.store import OutputError, SweepFolder
 from batch.sweep import RunSpec, Sweep
 from mesa_rtd._validation import check_choice, check_int
 from models.mjr import MultiJointRobot
@@ -77,7 +81,9 @@ def check_engine(sweep: Sweep, engine: str) -> None:
     if engine == "compiled":
         from models.mjr.engine import check_supported
 
-        for combination in sweep.combinations():
+        # The combinations validation builds (every one while the grid is small, every value
+        # and every algorithm × n_segments pair beyond), not all of a million.
+        for combination in sweep.checked_combinations():
             check_supported(**combination)
 
 
@@ -91,56 +97,124 @@ def run_sweep(
     overwrite: bool = False,
     executor: Executor | None = None,
     engine: str = "mesa",
+    announce: Callable[[int, Executor], None] | None = None,
 ) -> pd.DataFrame:
     """Run a sweep and return one row per run × episode.
+
+    Everything is checked before the output folder is made: the grid, the engine, the
+    executor's cluster (an unreachable scheduler is refused at once). The executor then starts
+    no more workers than there are runs to do.
 
     Args:
         sweep: The grid.
         processes: Worker processes (results do not depend on it).
-        progress: Show a progress bar.
+        progress: Show a progress bar; when stderr is not a terminal (a log, a pipe), print
+            one line at the end instead of a bar.
         out: Store every finished run in this folder as it finishes (see :mod:`batch.store`),
             and the final tables at the end.
         resume: With ``out``: run only the runs the folder does not hold yet.
-        overwrite: With ``out``: replace what the folder holds.
+        overwrite: With ``out``: replace what a sweep wrote into the folder.
         executor: Where the runs execute (see :mod:`batch.executors`); default: ``processes``
             local processes.
         engine: ``"mesa"`` or ``"compiled"`` (same rows; the compiled engine runs the built-in
             algorithms only, and refuses anything else before any run starts).
+        announce: Called once all is checked and before the first run, with the number of
+            runs to do and the executor that will run them (its workers capped).
 
     Returns:
         Columns ``run, algorithm, n_segments, seed``, the swept parameters, then the model's
         episode reporters (``Episode, Steps, Success, Deadlock, MeanRTDError, …``), sorted by
         run and episode. ``run`` numbers the runs in :meth:`Sweep.runs` order.
+
+    Raises:
+        ValueError: For an invalid grid, engine or executor, before any run.
+        OutputError: If ``out`` cannot be written; runs stored before are kept (resumable).
     """
     sweep.validate()
     check_engine(sweep, engine)
     run = partial(execute_run, engine=engine)
     if executor is None:
         executor = LocalProcesses(check_int("processes", processes, low=1))
-    specs = sweep.runs()
+    if hasattr(executor, "check"):
+        executor.check()
     if out is None:
-        results = executor.map_unordered(run, specs)
-        return _combine([frame for _, frame in _progress(results, len(specs), progress)])
+        executor = _capped(executor, sweep.n_runs)
+        if announce is not None:
+            announce(sweep.n_runs, executor)
+        results = executor.map_unordered(run, sweep.iter_runs())
+        return _combine([frame for _, frame in _progress(results, sweep.n_runs, progress)])
     start = time.perf_counter()
     with SweepFolder(out, sweep, resume=resume, overwrite=overwrite) as folder:
-        done = folder.done()
-        todo = [spec for spec in specs if spec.run not in done]
-        if progress and done:
-            print(f"mesa-rtd: {len(done)} of {len(specs)} runs already done; running {len(todo)}")
-        for number, frame in _progress(executor.map_unordered(run, todo), len(todo), progress):
-            folder.write_run(number, frame)
-        frame = folder.read_runs()
-        folder.finish(
-            frame,
-            seconds=time.perf_counter() - start,
-            ran=len(todo),
-            ran_on=f"{engine} engine, {executor!r}",
-        )
+        try:
+            done = folder.done()
+            todo = sweep.n_runs - len(done)
+            executor = _capped(executor, todo)
+            if announce is not None:
+                announce(todo, executor)
+            if progress and done:
+                print(f"mesa-rtd: {len(done)} of {sweep.n_runs} runs already done; running {todo}")
+            specs = (spec for spec in sweep.iter_runs() if spec.run not in done)
+            for number, frame in _progress(executor.map_unordered(run, specs), todo, progress):
+                folder.write_run(number, frame)
+            frame = folder.read_runs()
+            folder.finish(
+                frame,
+                seconds=time.perf_counter() - start,
+                ran=todo,
+                ran_on=f"{engine} engine, {executor!r}",
+            )
+        except OutputError as error:
+            stored = len(folder.done()) if folder.runs_dir.is_dir() else 0
+            folder.abandon()  # nothing stored: leave no sweep.json of a sweep that never ran
+            if stored:
+                raise OutputError(
+                    f"{error}; {stored} of {sweep.n_runs} runs are stored in {out}: finish them "
+                    "with --resume once it can be written"
+                ) from error
+            raise
+        except BaseException:
+            folder.abandon()
+            raise
     return frame
 
 
+def _capped(executor: Executor, runs: int) -> Executor:
+    capped = getattr(executor, "capped", None)
+    return executor if capped is None else capped(runs)
+
+
+def _bar_wanted() -> bool:
+    """Whether a live bar helps: on a terminal, or in a notebook (where it is a widget)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TqdmExperimentalWarning)
+        from tqdm.autonotebook import tqdm as chosen
+    if chosen is not console_tqdm:
+        return True
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):  # replaced or closed stderr
+        return False
+
+
 def _progress(results: Iterable, total: int, show: bool) -> Iterable:
-    return tqdm(results, total=total, disable=not show, unit="run")
+    if not show:
+        return results
+    if _bar_wanted():
+        return tqdm(results, total=total, unit="run")
+    return _final_line(results, total)
+
+
+def _final_line(results: Iterable, total: int) -> Iterator:
+    """The results, then one line on stderr: a log gets no bar update per run."""
+    start = time.perf_counter()
+    count = 0
+    for item in results:
+        count += 1
+        yield item
+    if total:
+        seconds = time.perf_counter() - start
+        line = f"mesa-rtd: {count}/{total} runs done in {seconds:.1f} s"
+        print(line, file=sys.stderr, flush=True)
 
 
 def _combine(frames: list[pd.DataFrame]) -> pd.DataFrame:

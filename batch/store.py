@@ -15,10 +15,11 @@ moment leaves only whole files; ``resume`` then runs just the runs without one.
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import json
 import os
-import shutil
+import re
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -31,24 +32,102 @@ from batch.sweep import Sweep
 from mesa_rtd import __version__
 
 RESULT_FILES = ("results.parquet", "results.csv")
+#: What a sweep writes into ``runs/``, and its temporaries there; ``--overwrite`` deletes
+#: nothing else.
+RUN_FILE = re.compile(r"run-(\d{6,})\.parquet")
+RUN_TEMPORARY = re.compile(r"\.run-\d{6,}\.parquet\..+\.tmp")
+
+
+class OutputError(OSError):
+    """A sweep's output could not be written; the message names the file and the reason."""
+
+
+def _reason(error: OSError) -> str:
+    return error.strerror or " ".join(str(error).split()) or type(error).__name__
+
+
+def _file_mode() -> int:
+    """The mode ``open()`` would give a new file: 0666 less the umask."""
+    # The umask can only be read by setting it; 0o077 meanwhile errs on the private side.
+    mask = os.umask(0o077)
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 def atomic_write(path: Path, write: Callable[[str], None]) -> None:
-    """Write ``path`` through ``write(temporary_name)``, then rename it into place."""
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    """Write ``path`` through ``write(temporary_name)``, then rename it into place.
+
+    The file gets the mode any file the user writes gets (0666 less the umask), not the
+    private 0600 of a temporary file.
+
+    Raises:
+        OutputError: If the file cannot be written (a read-only folder, a full disk, …); no
+            temporary file is left behind.
+    """
+    path = Path(path)
+    try:
+        handle, temporary = tempfile.mkstemp(
+            dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"
+        )
+    except OSError as error:
+        raise OutputError(f"cannot write {path} ({_reason(error)})") from error
     os.close(handle)
     try:
         write(temporary)
+        os.chmod(temporary, _file_mode())
         with open(temporary, "rb+") as stream:
             os.fsync(stream.fileno())
         os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
+    except BaseException as error:
+        with contextlib.suppress(OSError):
+            Path(temporary).unlink(missing_ok=True)
+        if isinstance(error, OSError) and not isinstance(error, OutputError):
+            raise OutputError(f"cannot write {path} ({_reason(error)})") from error
         raise
 
 
 def _write_json(path: Path, document: dict[str, Any]) -> None:
     atomic_write(path, lambda p: Path(p).write_text(json.dumps(document, indent=2)))
+
+
+def _refuse_file_above(out: Path) -> None:
+    """Refuse an ``out`` that is, or lies below, something other than a folder."""
+    for place in (out, *out.parents):
+        if place.is_dir():
+            return
+        if place.exists() or place.is_symlink():
+            where = "is" if place == out else f"lies below {place}, which is"
+            raise ValueError(f"--out {out} {where} a file, not a folder")
+
+
+def _make_folders(out: Path) -> list[Path]:
+    """Make ``out`` and its missing parents; return those made, outermost first."""
+    missing = []
+    for place in (out, *out.parents):
+        if place.is_dir():
+            break
+        missing.append(place)
+    made: list[Path] = []
+    try:
+        for place in reversed(missing):
+            try:
+                place.mkdir()
+            except FileExistsError:
+                if place.is_dir():
+                    continue  # made meanwhile by someone else
+                raise
+            made.append(place)
+    except OSError as error:
+        _remove_folders(made)
+        where = f"{error.filename}: " if error.filename and str(error.filename) != str(out) else ""
+        raise OutputError(f"cannot create --out {out} ({where}{_reason(error)})") from error
+    return made
+
+
+def _remove_folders(folders: list[Path]) -> None:
+    for folder in reversed(folders):
+        with contextlib.suppress(OSError):
+            folder.rmdir()  # only if still empty
 
 
 class SweepFolder:
@@ -71,35 +150,110 @@ class SweepFolder:
         self.out = Path(out)
         self.sweep = sweep
         self.runs_dir = self.out / "runs"
-        if self.out.exists() and not self.out.is_dir():
-            raise ValueError(f"--out {self.out} is a file, not a folder")
+        self._lock: int | None = None
         if resume and overwrite:
             raise ValueError("--resume and --overwrite exclude each other")
-        self.out.mkdir(parents=True, exist_ok=True)
-        # Lock the folder itself (no lock file to leave behind), then look at what it holds: a
-        # sweep that finishes between the look and the lock cannot slip in.
-        self._lock = os.open(self.out, os.O_RDONLY)
+        _refuse_file_above(self.out)
+        # What this session made, so that a sweep that fails before storing a run leaves the
+        # folder as it found it (see `abandon`).
+        self._made = _make_folders(self.out)
+        self._wrote_meta = False
         try:
-            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(self._lock)
-            raise ValueError(
-                f"--out {self.out}: another sweep is writing to this folder right now"
-            ) from None
-        try:
+            # Lock the folder itself (no lock file to leave behind), then look at what it
+            # holds: a sweep that finishes between the look and the lock cannot slip in.
+            self._lock = os.open(self.out, os.O_RDONLY)
+            try:
+                fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise ValueError(
+                    f"--out {self.out}: another sweep is writing to this folder right now"
+                ) from None
             self._check(resume=resume, overwrite=overwrite)
+            if overwrite:
+                self._clear()
+            self._remove_temporaries()
+            if not self.runs_dir.is_dir():
+                self.runs_dir.mkdir()
+                self._made.append(self.runs_dir)
+            if not (self.out / "sweep.json").exists():
+                _write_json(self.out / "sweep.json", self._meta())
+                self._wrote_meta = True
+        except OSError as error:
+            self.abandon()
+            self.close()
+            if isinstance(error, OutputError):
+                raise
+            where = f"{error.filename}: " if error.filename else ""
+            message = f"cannot prepare --out {self.out} ({where}{_reason(error)})"
+            raise OutputError(message) from error
         except BaseException:
+            self.abandon()
             self.close()
             raise
-        if overwrite:
-            for name in (*RESULT_FILES, "sweep.json"):
-                (self.out / name).unlink(missing_ok=True)
-            shutil.rmtree(self.runs_dir, ignore_errors=True)
-        for stale in [*self.out.glob(".*.tmp"), *self.runs_dir.glob(".*.tmp")]:
-            stale.unlink()  # a killed sweep's half-written file
-        if not (self.out / "sweep.json").exists():
-            _write_json(self.out / "sweep.json", self._meta())
-        self.runs_dir.mkdir(exist_ok=True)
+
+    def _clear(self) -> None:
+        """Delete what a sweep wrote here (``--overwrite``), and nothing else."""
+        for name in (*RESULT_FILES, "sweep.json"):
+            if (self.out / name).is_dir():
+                raise ValueError(
+                    f"--overwrite: {self.out / name} is a folder, not a sweep's file; "
+                    "move it away or choose another --out"
+                )
+        if self.runs_dir.exists() and not self.runs_dir.is_dir():
+            raise ValueError(
+                f"--overwrite: {self.runs_dir} is a file, not a sweep's runs folder; "
+                "move it away or choose another --out"
+            )
+        if self.runs_dir.is_dir():
+            foreign = sorted(
+                p.name
+                for p in self.runs_dir.iterdir()
+                if not (RUN_FILE.fullmatch(p.name) or RUN_TEMPORARY.fullmatch(p.name))
+                or not p.is_file()
+            )
+            if foreign:
+                # Refused before anything is deleted: the folder stays as it was.
+                raise ValueError(
+                    f"--overwrite: {self.runs_dir} holds files no sweep wrote "
+                    f"({', '.join(foreign[:5])}{', …' if len(foreign) > 5 else ''}); "
+                    "move them away or choose another --out"
+                )
+        for name in (*RESULT_FILES, "sweep.json"):
+            (self.out / name).unlink(missing_ok=True)
+        if self.runs_dir.is_dir():
+            for path in self.runs_dir.iterdir():
+                path.unlink()
+
+    def _remove_temporaries(self) -> None:
+        """Delete the half-written files of a sweep killed here (and only those)."""
+        names = [re.escape(name) for name in (*RESULT_FILES, "sweep.json")]
+        own = re.compile(rf"\.(?:{'|'.join(names)})\..+\.tmp")
+        for path in self.out.iterdir():
+            if own.fullmatch(path.name) and path.is_file():
+                path.unlink()
+        if self.runs_dir.is_dir():
+            for path in self.runs_dir.iterdir():
+                if RUN_TEMPORARY.fullmatch(path.name) and path.is_file():
+                    path.unlink()
+
+    def abandon(self) -> None:
+        """Undo this session's start if it stored no run: sweep.json and the folders it made.
+
+        A sweep that failed before its first run (a full disk, …) thus leaves nothing behind;
+        once a run is stored the folder is kept, to be finished with ``resume``.
+        """
+        try:
+            if self.runs_dir.is_dir() and any(
+                RUN_FILE.fullmatch(p.name) for p in self.runs_dir.iterdir()
+            ):
+                return
+            if self._wrote_meta:
+                (self.out / "sweep.json").unlink(missing_ok=True)
+                self._wrote_meta = False
+        except OSError:
+            return
+        _remove_folders(self._made)
+        self._made = []
 
     def _check(self, *, resume: bool, overwrite: bool) -> None:
         held = sorted(p.name for p in self.out.iterdir())
@@ -113,7 +267,9 @@ class SweepFolder:
                 raise ValueError(f"--resume: cannot read {stored} ({error})") from None
             if previous != self.sweep.to_dict():
                 algorithms = (
-                    ", ".join(previous.get("algorithms", [])) if isinstance(previous, dict) else "?"
+                    ", ".join(map(str, previous.get("algorithms", [])))
+                    if isinstance(previous, dict)
+                    else "?"
                 )
                 raise ValueError(
                     f"--resume: {self.out} holds another sweep (of {algorithms}); resume it "
@@ -140,15 +296,32 @@ class SweepFolder:
 
     def done(self) -> set[int]:
         """Numbers of the runs already stored."""
-        return {int(p.stem.split("-")[1]) for p in self.runs_dir.glob("run-*.parquet")}
+        found = (RUN_FILE.fullmatch(p.name) for p in self.runs_dir.iterdir())
+        return {int(match.group(1)) for match in found if match}
 
     def write_run(self, run: int, rows: pd.DataFrame) -> None:
-        """Store one finished run durably."""
+        """Store one finished run durably.
+
+        Raises:
+            OutputError: If it cannot be written.
+        """
         atomic_write(self.run_path(run), lambda p: rows.to_parquet(p, index=False))
 
     def read_runs(self) -> pd.DataFrame:
-        """All stored runs' rows, sorted by run and episode."""
-        frames = [pd.read_parquet(self.run_path(run)) for run in sorted(self.done())]
+        """All stored runs' rows, sorted by run and episode.
+
+        Raises:
+            ValueError: Naming a stored run file that cannot be read.
+        """
+        frames = []
+        for run in sorted(self.done()):
+            try:
+                frames.append(pd.read_parquet(self.run_path(run)))
+            except (OSError, ValueError) as error:
+                raise ValueError(
+                    f"{self.run_path(run)}: cannot read this stored run ({error}); delete it "
+                    "and resume to run it again"
+                ) from None
         frame = pd.concat(frames, ignore_index=True)
         return frame.sort_values(["run", "Episode"], kind="stable").reset_index(drop=True)
 
@@ -163,8 +336,11 @@ class SweepFolder:
         """
         atomic_write(self.out / "results.parquet", lambda p: frame.to_parquet(p, index=False))
         atomic_write(self.out / "results.csv", lambda p: frame.to_csv(p, index=False))
-        previous = json.loads((self.out / "sweep.json").read_text())
-        seconds += previous.get("wall_seconds", 0.0)
+        try:
+            previous = json.loads((self.out / "sweep.json").read_text())
+            seconds += float(previous.get("wall_seconds", 0.0))
+        except (OSError, ValueError, TypeError, AttributeError):
+            pass  # earlier sessions' time is lost with a damaged sweep.json, nothing else
         _write_json(
             self.out / "sweep.json",
             self._meta(

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import inspect
 import itertools
-from collections.abc import Iterable, Mapping
+import math
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -33,6 +34,17 @@ _RESERVED = {"algorithm", "n_segments", "max_episodes", "rng", "segment_reporter
 
 def _model_parameters() -> dict[str, inspect.Parameter]:
     return dict(inspect.signature(MultiJointRobot).parameters)
+
+
+#: The largest grid a sweep accepts: beyond it, validation and the run list alone take minutes
+#: and the sweep weeks; split it into several sweeps.
+MAX_RUNS = 1_000_000
+#: The most values one list (algorithms, n_segments, a parameter) may hold: each value is
+#: checked by building a model, so this bounds the checks (seeds are only counted).
+MAX_VALUES = 1_000
+#: Models :meth:`Sweep.validate` builds at most to check combinations beyond the minimum
+#: (about half a millisecond each): every combination while the grid is this small.
+CHECK_BUDGET = 1_000
 
 
 @dataclass(frozen=True)
@@ -66,29 +78,51 @@ class Sweep:
 
         Raises:
             ValueError: If any part of the grid is invalid, before anything runs.
+            TypeError: If a value has the wrong type (a table where a list belongs, …).
         """
         if isinstance(seeds, int) and not isinstance(seeds, bool):
-            seeds = range(check_int("seeds", seeds, low=1))
+            # A count is checked before it becomes a list: seeds = 10**12 must not fill memory.
+            seeds = range(check_int("seeds", seeds, low=1, high=MAX_RUNS))
+        if parameters is None:
+            parameters = {}
+        if not isinstance(parameters, Mapping):
+            raise TypeError(
+                "parameters must be a table of NAME = [values…] (in TOML a [parameters] "
+                f"section), got {type(parameters).__name__} {parameters!r}"
+            )
+        for name in parameters:
+            if not isinstance(name, str):
+                raise TypeError(f"parameters: a parameter name must be a string, got {name!r}")
         sweep = cls(
             algorithms=_as_tuple("algorithms", algorithms),
             n_segments=_as_tuple("n_segments", n_segments),
-            seeds=_as_tuple("seeds", seeds),
+            seeds=_as_tuple("seeds", seeds, limit=MAX_RUNS),
             episodes=episodes,
-            parameters={
-                name: _as_tuple(name, values) for name, values in (parameters or {}).items()
-            },
+            parameters={name: _as_tuple(name, values) for name, values in parameters.items()},
         )
         sweep.validate()
         return sweep
 
     def validate(self) -> None:
-        """Check every value, and build one model of every combination, before any run starts.
+        """Check every value, with models built from the grid, before any run starts.
+
+        Every value of every list is checked, and every (algorithm, n_segments) pair, by
+        building a model. Some values are invalid only together (a target beyond a short
+        arm's reach, a grid too coarse for a random target); so while the grid has at most
+        :data:`CHECK_BUDGET` combinations every combination is built, as a run would build it.
+        Beyond that, each value of each parameter is built with every n_segments and with every
+        algorithm (the other parameters at their first value) if that fits the budget, and
+        otherwise once, beside the first values of the others. A combination left out of the
+        check that the model still refuses stops the sweep when its run starts.
 
         Raises:
             ValueError: Naming the parameter and what is allowed.
+            TypeError: Naming the parameter whose value has the wrong type.
         """
+        if getattr(self, "_checked", False):
+            return
         for algorithm in self.algorithms:
-            if algorithm not in ALGORITHMS:
+            if not isinstance(algorithm, str) or algorithm not in ALGORITHMS:
                 raise ValueError(
                     f"algorithms: unknown algorithm {algorithm!r}; valid: {', '.join(ALGORITHMS)}"
                 )
@@ -96,8 +130,6 @@ class Sweep:
             check_int("n_segments", n, low=2)
         for seed in self.seeds:
             check_int("seeds", seed, low=0)
-        if len(set(self.seeds)) != len(self.seeds):
-            raise ValueError(f"seeds must be distinct, got {list(self.seeds)}")
         check_int("episodes", self.episodes, low=1)
         known = _model_parameters()
         for name, values in self.parameters.items():
@@ -112,35 +144,103 @@ class Sweep:
                 )
             if not values:
                 raise ValueError(f"parameter {name!r} has an empty list of values")
-        for combination in self.combinations():
+        for name, values in self._lists().items():
+            if name != "seeds" and len(values) > MAX_VALUES:
+                raise ValueError(
+                    f"{name} has {len(values):,} values; at most {MAX_VALUES:,} per list "
+                    "(each is checked by building a model): split the sweep"
+                )
+            _check_distinct(name, values)
+        if self.n_runs > MAX_RUNS:
+            raise ValueError(
+                f"the grid has {self.n_runs:,} runs ({self._shape()}), more than "
+                f"{MAX_RUNS:,}: split it into several sweeps"
+            )
+        for combination in self.checked_combinations():
             try:
                 MultiJointRobot(**combination, max_episodes=1, rng=0)
             except (TypeError, ValueError) as error:
                 shown = ", ".join(f"{k}={v!r}" for k, v in combination.items())
                 raise type(error)(f"{error} (in the combination {shown})") from None
+        object.__setattr__(self, "_checked", True)  # frozen: a flag outside the fields
+
+    def _lists(self) -> dict[str, tuple[Any, ...]]:
+        return {
+            "algorithms": self.algorithms,
+            "n_segments": self.n_segments,
+            "seeds": self.seeds,
+            **self.parameters,
+        }
+
+    def _shape(self) -> str:
+        sizes = [
+            f"{len(self.algorithms)} algorithms",
+            f"{len(self.n_segments)} segment counts",
+            f"{len(self.seeds)} seeds",
+            *(f"{len(values)} values of {name}" for name, values in self.parameters.items()),
+        ]
+        return " × ".join(sizes)
+
+    def checked_combinations(self) -> list[dict[str, Any]]:
+        """The combinations :meth:`validate` builds a model of (see there), without seeds."""
+        names = ["algorithm", "n_segments", *self.parameters]
+        grids = [self.algorithms, self.n_segments, *self.parameters.values()]
+        if math.prod(map(len, grids)) <= CHECK_BUDGET:
+            return self.combinations()
+        first = [values[0] for values in grids]
+        # Every (algorithm, n_segments) pair with the parameters at their first value ...
+        chosen = [(a, n, *first[2:]) for a in self.algorithms for n in self.n_segments]
+        # ... and each further value of each parameter, across n_segments and algorithms.
+        others = [
+            (place, value)
+            for place, values in enumerate(grids[2:], start=2)
+            for value in values[1:]
+        ]
+        axes = len(self.n_segments) + len(self.algorithms) - 1  # the pairs below
+        across = len(chosen) + len(others) * axes <= CHECK_BUDGET
+        for place, value in others:
+            pairs = (
+                [(first[0], n) for n in self.n_segments]
+                + [(a, first[1]) for a in self.algorithms[1:]]
+                if across
+                else [(first[0], first[1])]
+            )
+            for algorithm, n in pairs:
+                values = [algorithm, n, *first[2:]]
+                values[place] = value
+                chosen.append(tuple(values))
+        return [dict(zip(names, values, strict=True)) for values in chosen]
+
+    def iter_combinations(self) -> Iterator[dict[str, Any]]:
+        """Every combination of model parameters (without seeds), in run order, one by one."""
+        names = ["algorithm", "n_segments", *self.parameters]
+        grids = [self.algorithms, self.n_segments, *self.parameters.values()]
+        for values in itertools.product(*grids):
+            yield dict(zip(names, values, strict=True))
 
     def combinations(self) -> list[dict[str, Any]]:
         """Every combination of model parameters (without seeds), in run order."""
-        names = ["algorithm", "n_segments", *self.parameters]
-        grids = [self.algorithms, self.n_segments, *self.parameters.values()]
-        return [dict(zip(names, values, strict=True)) for values in itertools.product(*grids)]
+        return list(self.iter_combinations())
 
     @property
     def n_runs(self) -> int:
         """Number of training runs."""
-        return len(self.combinations()) * len(self.seeds)
+        grids = [self.algorithms, self.n_segments, self.seeds, *self.parameters.values()]
+        return math.prod(map(len, grids))
+
+    def iter_runs(self) -> Iterator[RunSpec]:
+        """Every run, one by one, numbered in combination order with the seed fastest."""
+        for index, combination in enumerate(self.iter_combinations()):
+            for k, seed in enumerate(self.seeds):
+                yield RunSpec(
+                    run=index * len(self.seeds) + k,
+                    parameters={**combination, "max_episodes": self.episodes},
+                    seed=seed,
+                )
 
     def runs(self) -> list[RunSpec]:
         """Every run, numbered in combination order with the seed fastest."""
-        return [
-            RunSpec(
-                run=index * len(self.seeds) + k,
-                parameters={**combination, "max_episodes": self.episodes},
-                seed=seed,
-            )
-            for index, combination in enumerate(self.combinations())
-            for k, seed in enumerate(self.seeds)
-        ]
+        return list(self.iter_runs())
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready description (classes, such as a ``segment_class``, by their name)."""
@@ -159,12 +259,16 @@ class Sweep:
 
         Raises:
             ValueError: On unknown keys or invalid values.
+            TypeError: On values of the wrong type.
         """
+        if not isinstance(description, Mapping):
+            raise TypeError(f"a sweep is a table of keys, got {type(description).__name__}")
         allowed = {"algorithms", "n_segments", "seeds", "episodes", "parameters"}
         unknown = set(description) - allowed
         if unknown:
             raise ValueError(
-                f"unknown sweep keys {sorted(unknown)}; allowed: {', '.join(sorted(allowed))}"
+                f"unknown sweep keys {sorted(map(str, unknown))}; "
+                f"allowed: {', '.join(sorted(allowed))}"
             )
         return cls.create(**description)
 
@@ -175,13 +279,44 @@ def _describe(value: Any) -> Any:
     return value
 
 
-def _as_tuple(name: str, values: Any) -> tuple[Any, ...]:
+def _as_tuple(name: str, values: Any, limit: int = MAX_RUNS) -> tuple[Any, ...]:
+    if isinstance(values, Mapping):
+        # Iterating a table would sweep its keys: refuse it rather than guess.
+        raise TypeError(f"{name} must be a list of values, got a table {dict(values)!r}")
     if isinstance(values, str) or not isinstance(values, Iterable):
         values = [values]
-    values = tuple(values)
+    values = tuple(itertools.islice(values, limit + 1))
     if not values:
         raise ValueError(f"{name} needs at least one value")
+    if len(values) > limit:
+        raise ValueError(f"{name} has more than {limit:,} values")
     return values
+
+
+def _identity(value: Any) -> Any:
+    """A hashable key under which two values that give the same runs are equal."""
+    if isinstance(value, bool):
+        return ("bool", value)  # True == 1, but they are different settings
+    if isinstance(value, list | tuple):
+        return ("seq", tuple(_identity(v) for v in value))
+    try:
+        hash(value)
+    except TypeError:
+        return ("repr", repr(value))
+    return value
+
+
+def _check_distinct(name: str, values: tuple[Any, ...]) -> None:
+    # A repeated value would run the same runs twice and count the copies as independent.
+    seen: set[Any] = set()
+    for value in values:
+        key = _identity(value)
+        if key in seen:
+            raise ValueError(
+                f"{name} must be distinct: {value!r} is listed more than once "
+                "(it would run the same runs twice)"
+            )
+        seen.add(key)
 
 
 @dataclass(frozen=True)

@@ -133,3 +133,214 @@ def test_compare_twice_into_its_folder_reuses_the_runs(tmp_path, capsys):
     other = ["compare", *TINY, "--seeds", "3", "--processes", "1", "--quiet", "--out", str(out)]
     code, _, err = run(other, capsys)
     assert code == 2 and "already holds files" in err
+
+
+# --- issue 12: the command line ------------------------------------------------------------
+
+ONE = ["--algorithms", "rtd-q", "--segments", "3", "--seeds", "1", "--episodes", "2"]
+
+
+def refused(argv, capsys, tmp_path, *needles):
+    """Run ``argv`` into tmp_path/o: exit 2, one line naming every needle, nothing written."""
+    out = tmp_path / "o"
+    code, stdout, err = run([*argv, "--out", str(out), "--quiet", "--processes", "1"], capsys)
+    assert code == 2, (stdout, err)
+    assert len(err.strip().splitlines()) == 1, err
+    assert "Traceback" not in err
+    for needle in needles:
+        assert needle in err, err
+    assert not out.exists()
+    return err
+
+
+@pytest.mark.parametrize(
+    ("toml", "needles"),
+    [
+        ("parameters = 5\n", ["parameters must be a table", "got int 5"]),
+        ("[[parameters]]\nalpha = 0.1\n", ["parameters must be a table", "got list"]),
+        ('parameters = "alpha"\n', ["parameters must be a table"]),
+        ("algorithms = {a = 1}\n", ["algorithms must be a list", "table"]),
+        ("n_segments = {three = 3}\n", ["n_segments must be a list"]),
+        ("seeds = {a = 1}\n", ["seeds must be a list"]),
+        ("[parameters]\nalpha = {low = 0.1}\n", ["alpha must be a list"]),
+        ('algorithms = [["rtd-q"]]\n', ["algorithms", "unknown algorithm ['rtd-q']"]),
+        ("algorithms = 5\n", ["algorithms", "unknown algorithm 5"]),
+        ('n_segments = "3"\n', ["n_segments must be an integer"]),
+        ("seeds = 2.5\n", ["seeds must be an integer"]),
+        ("seeds = 10_000_000_000_000\n", ["seeds must be an integer in [1, 1000000]"]),
+        ('episodes = "x"\n', ["episodes must be an integer"]),
+        ("episodes = [1, 2]\n", ["episodes must be an integer"]),
+        ("episodes = true\n", ["episodes must be an integer"]),
+        ("[parameters]\nalpha = 1979-05-27\n", ["alpha must be a real number"]),
+        ("n_segments = [3, 3]\n", ["n_segments must be distinct", "3"]),
+        ('algorithms = ["jal", "jal"]\n', ["algorithms must be distinct", "'jal'"]),
+        ("seeds = [4, 4]\n", ["seeds must be distinct"]),
+        ("[parameters]\nalpha = [0.1, 0.1]\n", ["alpha must be distinct", "0.1"]),
+        ("[parameters]\nalpha = [1, 1.0]\n", ["alpha must be distinct"]),
+        ("[parameters]\ntarget = [[1, 8], [1, 8]]\n", ["target must be distinct", "[1, 8]"]),
+    ],
+)
+def test_a_toml_key_of_the_wrong_type_or_repeated_values_are_one_line(
+    toml, needles, tmp_path, capsys
+):
+    config = tmp_path / "sweep.toml"
+    base = 'algorithms = ["rtd-q"]\nn_segments = [3]\nseeds = 1\nepisodes = 2\n'
+    # a key given again later in the file would be invalid TOML: the case replaces the base's
+    keys = {line.split("=")[0].strip() for line in toml.splitlines() if "=" in line}
+    kept = [line for line in base.splitlines() if line.split("=")[0].strip() not in keys]
+    config.write_text("\n".join(kept) + "\n" + toml)
+    refused(["sweep", "--config", str(config)], capsys, tmp_path, *needles)
+
+
+def test_a_binary_config_file_is_named_in_the_message(tmp_path, capsys):
+    config = tmp_path / "sweep.toml"
+    config.write_bytes(b"seeds = 1\n\xff\xfe\x00binary")
+    refused(["sweep", "--config", str(config)], capsys, tmp_path, str(config), "not UTF-8")
+
+
+def test_a_config_that_never_ends_is_refused_without_reading_it_all(tmp_path, capsys):
+    # /dev/zero would be read forever; a large file stands in for it.
+    config = tmp_path / "sweep.toml"
+    config.write_bytes(b"#" * (2 << 20))
+    refused(["sweep", "--config", str(config)], capsys, tmp_path, str(config), "larger than")
+
+
+@pytest.mark.parametrize(
+    ("flags", "needles"),
+    [
+        (["--algorithms", "rtd-q", "rtd-q"], ["algorithms must be distinct", "'rtd-q'"]),
+        (["--segments", "3", "4", "3"], ["n_segments must be distinct", "3"]),
+        (["--param", "alpha=0.1,0.2,0.1"], ["alpha must be distinct", "0.1"]),
+        (["--param", "max_influence_distance=none,None"], ["max_influence_distance", "None"]),
+        (["--param", "alpha=0.1", "--param", "alpha=0.2"], ["--param alpha is given twice"]),
+    ],
+)
+def test_repeated_values_are_refused_like_repeated_seeds(flags, needles, tmp_path, capsys):
+    argv = ["sweep", *ONE, *flags]
+    refused(argv, capsys, tmp_path, *needles)
+
+
+def test_absurd_process_counts_are_refused_by_the_parser(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["sweep", *ONE, "--processes", "5000"])
+    assert info.value.code == 2
+    assert "at most 1024 workers" in capsys.readouterr().err
+
+
+def test_processes_are_capped_at_the_runs_to_do(tmp_path, capsys, monkeypatch):
+    from batch import executors
+
+    started = []
+
+    class SerialPool:
+        """Records the pool size the executor asks for; runs the work here."""
+
+        def __init__(self, processes):
+            started.append(processes)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def imap_unordered(self, function, items):
+            return map(function, items)
+
+    class Context:
+        Pool = SerialPool
+
+    monkeypatch.setattr(executors.multiprocessing, "get_context", lambda method: Context)
+    argv = ["sweep", *ONE, "--seeds", "2", "--processes", "24", "--quiet"]
+    code, stdout, err = run([*argv, "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+    assert started == [2]
+    assert "2 local processes (capped at 2 runs)" in stdout
+    # a resume with one run left starts no pool at all
+    (tmp_path / "o" / "runs" / "run-000001.parquet").unlink()
+    (tmp_path / "o" / "results.parquet").unlink()
+    code, stdout, _ = run(["sweep", "--resume", "--processes", "24", "--quiet", "--out",
+                           str(tmp_path / "o")], capsys)  # fmt: skip
+    assert code == 0
+    assert started == [2]
+    assert "1 local process (capped at 1 run)" in stdout
+
+
+def closed_port():
+    import socket
+
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))  # bound, never listening: connections are refused
+    return sock, sock.getsockname()[1]
+
+
+def test_an_unreachable_scheduler_is_refused_at_once_leaving_nothing(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    import time
+
+    sock, port = closed_port()
+    with sock:
+        start = time.perf_counter()
+        refused(
+            ["sweep", *ONE, "--executor", "dask", "--scheduler", f"tcp://127.0.0.1:{port}"],
+            capsys,
+            tmp_path,
+            f"--scheduler tcp://127.0.0.1:{port}",
+            "cannot connect",
+        )
+    assert time.perf_counter() - start < 10  # 30 s before the fix
+
+
+def test_a_silent_scheduler_is_refused_after_a_short_timeout(tmp_path):
+    # Something listens but never speaks Dask: the Client's own timeout, shortened. In a child
+    # process, since a refused Client leaves distributed's event loop unusable.
+    pytest.importorskip("distributed")
+    import socket
+    import textwrap
+
+    with socket.socket() as listener:
+        listener.bind(("127.0.0.1", 0))
+        listener.listen()
+        port = listener.getsockname()[1]
+        out = tmp_path / "o"
+        script = textwrap.dedent(f"""
+            import sys
+            from batch import executors
+            from batch.cli import main
+            executors.CONNECT_TIMEOUT = 1.0
+            sys.exit(main({["sweep", *ONE, "--quiet", "--executor", "dask", "--scheduler",
+                            f"tcp://127.0.0.1:{port}", "--out", str(out)]!r}))
+        """)  # fmt: skip
+        result = subprocess.run(
+            [sys.executable, "-c", script], capture_output=True, text=True, timeout=60
+        )
+    assert result.returncode == 2, result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.startswith("mesa-rtd")]
+    assert len(lines) == 1 and "no Dask scheduler answers there" in lines[0], result.stderr
+    assert "Traceback" not in result.stderr
+    assert not out.exists()
+
+
+def test_a_log_gets_one_final_line_not_a_bar(tmp_path, capsys):
+    # capsys's stderr is not a terminal, as a log file or a pipe is not
+    code, _, err = run(["sweep", *ONE, "--seeds", "2", "--processes", "1", "--out",
+                        str(tmp_path / "o")], capsys)  # fmt: skip
+    assert code == 0
+    assert "\r" not in err
+    assert err.splitlines() == [err.strip()]
+    assert err.startswith("mesa-rtd: 2/2 runs done in ") and err.strip().endswith(" s")
+
+
+def test_a_terminal_still_gets_the_bar(tmp_path, capsys, monkeypatch):
+    import io
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    terminal = Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    code = main(["sweep", *ONE, "--seeds", "2", "--processes", "1", "--out", str(tmp_path / "o")])
+    assert code == 0
+    assert "\r" in terminal.getvalue() and "2/2" in terminal.getvalue()
+    assert "runs done in" not in terminal.getvalue()

@@ -102,3 +102,57 @@ def test_ray_gives_the_local_rows(local_frame):
 
     frame = run_sweep(SWEEP, executor=RayPool(workers=2), progress=False)
     pd.testing.assert_frame_equal(frame, local_frame, check_exact=True)
+
+
+def test_a_local_cluster_is_no_larger_than_the_runs_to_do(monkeypatch):
+    started = []
+
+    class Recorder:
+        def __init__(self, n_workers, **kwargs):
+            started.append(n_workers)
+            raise RuntimeError("recorded")  # no cluster needed for this
+
+    monkeypatch.setattr(distributed, "LocalCluster", Recorder)
+    executor = DaskCluster(workers=24)
+    with pytest.raises(RuntimeError, match="recorded"):
+        list(executor.map_unordered(abs, [-1, -2]))
+    assert started == [2]
+    capped = executor.capped(2)
+    assert (capped.workers, executor.workers) == (2, 24)
+    assert repr(capped) == "Dask (2 local workers (capped at 2 runs))"
+    # a running cluster is not ours to size
+    remote = DaskCluster("tcp://127.0.0.1:8786", workers=24)
+    assert remote.capped(2) is remote
+
+
+def test_worker_counts_are_bounded():
+    from batch.executors import MAX_WORKERS, LocalProcesses
+
+    with pytest.raises(ValueError, match=r"processes must be an integer in \[1, 1024\]"):
+        LocalProcesses(MAX_WORKERS + 1)
+    with pytest.raises(ValueError, match=r"workers must be an integer in \[1, 1024\]"):
+        DaskCluster(workers=10**6)
+    assert repr(LocalProcesses(8).capped(3)) == "3 local processes (capped at 3 runs)"
+    assert repr(LocalProcesses(8).capped(0)) == "1 local process (capped at 1 run)"
+    assert repr(LocalProcesses(2).capped(5)) == "2 local processes"
+
+
+@pytest.mark.parametrize(
+    ("address", "message"),
+    [
+        ("nonsense", "expected [scheme://]host:port"),
+        ("tcp://127.0.0.1:99999", "expected [scheme://]host:port"),
+        ("127.0.0.1:²", "expected [scheme://]host:port"),
+        ("tcp://no-such-host.invalid:8786", "cannot connect"),
+    ],
+)
+def test_scheduler_addresses_are_checked_in_one_line(address, message):
+    from batch.executors import check_reachable
+
+    with pytest.raises(ValueError, match=r"^--scheduler .*") as info:
+        check_reachable(address, timeout=1)
+    assert message in str(info.value)
+
+
+def test_a_running_scheduler_passes_the_check(client):
+    DaskCluster(client.scheduler.address).check(timeout=5)
