@@ -17,7 +17,7 @@ import socket
 from collections.abc import Callable, Iterable, Iterator, Sized
 from typing import Any, Protocol
 
-from mesa_rtd._validation import check_choice, check_int
+from mesa_rtd.validation import check_choice, check_int
 
 #: Executor names ``make_executor`` and ``mesa-rtd sweep --executor`` accept.
 EXECUTORS = ("local", "dask", "ray")

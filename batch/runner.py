@@ -24,7 +24,7 @@ from tqdm.std import tqdm as console_tqdm
 from batch.executors import Executor, LocalProcesses
 from batch.store import OutputError, SweepFolder
 from batch.sweep import RunSpec, Sweep
-from mesa_rtd._validation import check_choice, check_int
+from mesa_rtd.validation import check_choice, check_int
 from models.mjr import MultiJointRobot
 from models.mjr.episodes import EPISODE_COLUMNS
 

@@ -14,7 +14,7 @@ from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from mesa_rtd._validation import check_int
+from mesa_rtd.validation import check_int
 from models.mjr import ALGORITHMS, MultiJointRobot
 
 #: The paper's comparison (§4.2): Joint-RL, the two baselines and RTD with the base rules.

@@ -15,13 +15,11 @@ from mesa_rtd import QLearning
 from mesa_rtd.values import DenseQTable
 from models.mjr import ALGORITHMS, MultiJointRobot, Segment
 from models.mjr.engine import (
+    COMPILED_PHYSICS,
     MAX_JOINT_SEGMENTS,
     EngineResult,
     JointTable,
-    _is_deadlock,
-    _mean3,
-    _neumaier_add,
-    _neumaier_end,
+    compensated_mean,
     run_compiled,
 )
 from models.mjr.world import GrandPrixReward, LinkOrientation, point_distance
@@ -222,21 +220,19 @@ def adversarial_floats(rng, n):
     return values.tolist()
 
 
-def test_compensated_sum_is_cpythons_sum():
+def test_compensated_mean_is_cpythons_sum():
     # Python 3.12's sum() of floats is Neumaier-compensated, not left to right.
     rng = np.random.default_rng(3)
     plain_differs = 0
     for _ in range(3000):
         values = adversarial_floats(rng, int(rng.integers(1, 8)))
-        total, compensation = 0.0 + values[0], 0.0
-        for x in values[1:]:
-            total, compensation = _neumaier_add(total, compensation, x)
-        mine = _neumaier_end(total, compensation)
-        assert mine == sum(values) and math.copysign(1, mine) == math.copysign(1, sum(values))
+        mine = compensated_mean(np.array(values))
+        theirs = sum(values) / len(values)
+        assert mine == theirs and math.copysign(1, mine) == math.copysign(1, theirs)
         plain = 0.0
         for x in values:
             plain += x
-        plain_differs += plain != sum(values)
+        plain_differs += plain / len(values) != theirs
     assert plain_differs > 100  # so a plain sum in the kernels would be caught
 
 
@@ -245,15 +241,27 @@ def test_mean_of_a_row_is_dense_tables_mean():
     table = DenseQTable(1, 3)
     for _ in range(3000):
         table.array[0] = adversarial_floats(rng, 3)
-        assert _mean3(*table.array[0].tolist()) == table.mean(0)
+        assert compensated_mean(table.array[0]) == table.mean(0)
 
 
-def test_deadlock_test_matches_the_model_at_the_boundary():
+def left_to_right_deadlock(points, cell_size):
+    """The deadlock test written out: a plain left-to-right mean, the largest distance to it."""
+    sum_x = sum_y = 0.0
+    for x, y in points:
+        sum_x += x
+        sum_y += y
+    mean_x, mean_y = sum_x / len(points), sum_y / len(points)
+    spread = max(point_distance(x, y, mean_x, mean_y) for x, y in points)
+    return spread < cell_size, spread
+
+
+def test_deadlock_test_is_one_function_in_both_engines_at_the_boundary():
     # Rows only show the deadlock flag; here the cell size sits on the tip's spread to the
-    # last bit, so any difference in the mean or the window flips the answer.
+    # last bit, so any difference in the mean, its summation order or the window flips it.
     arm = MultiJointRobot(n_segments=4, rng=0, deadlock_window=37)
     window = arm.deadlock_window
     rng = np.random.default_rng(6)
+    compensated_differs = 0
     for _ in range(400):
         n_points = int(rng.integers(1, 130))
         offset = rng.normal(size=2) * 10.0 ** rng.integers(0, 4)
@@ -261,13 +269,22 @@ def test_deadlock_test_matches_the_model_at_the_boundary():
         arm.tip_trail.clear()
         arm.tip_trail.extend(map(tuple, points.tolist()))
         trail = list(arm.tip_trail)[-window:]
-        mean_x = sum(p[0] for p in trail) / len(trail)
-        mean_y = sum(p[1] for p in trail) / len(trail)
-        spread = max(point_distance(x, y, mean_x, mean_y) for x, y in trail)
+        _, spread = left_to_right_deadlock(trail, 1.0)
         ring = np.zeros((window, 2))
         for k, point in enumerate(points):
             ring[k % window] = point
+        count = min(n_points, window)
         for cell in (spread, math.nextafter(spread, math.inf), math.nextafter(spread, 0.0)):
             arm.grid.cell_size = cell
-            expected = arm._is_deadlock()
-            assert _is_deadlock(ring[:, 0].copy(), ring[:, 1].copy(), n_points, cell) == expected
+            expected, _ = left_to_right_deadlock(trail, cell)
+            assert arm.is_deadlock() == expected
+            compiled = COMPILED_PHYSICS.is_deadlock(
+                ring[:, 0].copy(), ring[:, 1].copy(), n_points - count, count, cell
+            )
+            assert compiled == expected
+        plain_x = 0.0
+        for x, _ in trail:
+            plain_x += x
+        compensated_differs += sum(x for x, _ in trail) != plain_x
+    # CPython's sum() gives another mean often enough that a switch back to it is caught.
+    assert compensated_differs > 20

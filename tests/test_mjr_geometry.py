@@ -28,7 +28,7 @@ def arm():
 def test_rotation_turns_every_following_segment_and_none_before(arm, index):
     before = arm.joint_positions
     arm.segments[index].perform(LEFT)
-    arm._update_pose()
+    arm.update_pose()
     after = arm.joint_positions
     pivot = before[index + 1]
     for k, (old, new) in enumerate(zip(before, after, strict=True)):
@@ -80,7 +80,7 @@ def test_tip_matches_forward_kinematics_written_out():
     for _ in range(2):
         arm.segments[1].perform(RIGHT)
     arm.segments[2].perform(LEFT)
-    tip = arm._update_pose()
+    tip = arm.update_pose()
     headings_deg = [90.0, 105.0, 95.0, 100.0]
     x, y = arm.base
     for heading in headings_deg:

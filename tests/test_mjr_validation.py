@@ -65,7 +65,7 @@ def test_random_target_is_reachable_and_changes():
     targets = set()
     while arm.running:
         targets.add(arm.target)
-        arm._check_target(arm.target)  # every drawn target passes the reachability check
+        arm.arm.check_target(arm.target)  # every drawn target passes the reachability check
         arm.step()
     assert len(targets) > 1
 

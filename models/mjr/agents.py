@@ -2,20 +2,28 @@
 
 Holds :class:`Segment`. Segment 0 is the root R (fixed in place; it rotates every following
 segment), the last is the terminal T (it learns nothing and only measures the tip); the model
-does the geometry and the segment only asks for it.
+does the geometry and the segment only asks for it, through the few members :class:`ArmModel`
+lists (this module does not import the model).
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
-from mesa.experimental.continuous_space import ContinuousSpaceAgent
+from mesa.experimental.continuous_space import ContinuousSpace, ContinuousSpaceAgent
 
 from mesa_rtd import CollectiveAgent
-from models.mjr.world import ROTATIONS
+from models.mjr.physics import ROTATIONS
 
-if TYPE_CHECKING:
-    from models.mjr.model import MultiJointRobot
+
+class ArmModel(Protocol):
+    """What a segment needs of its model (:class:`~models.mjr.model.MultiJointRobot` has it)."""
+
+    space: ContinuousSpace
+    state_encoder: Any
+
+    def rotate(self, index: int, steps: int) -> None:
+        """Segment ``index`` turns every following segment by ``steps`` × 5°."""
 
 
 class Segment(CollectiveAgent, ContinuousSpaceAgent):
@@ -27,9 +35,9 @@ class Segment(CollectiveAgent, ContinuousSpaceAgent):
         **kwargs: ``learner``, ``policy``, ``influence_decay`` for :class:`CollectiveAgent`.
     """
 
-    model: MultiJointRobot
+    model: ArmModel
 
-    def __init__(self, model: MultiJointRobot, index: int, **kwargs: Any) -> None:
+    def __init__(self, model: ArmModel, index: int, **kwargs: Any) -> None:
         super().__init__(model.space, model, **kwargs)
         self.index = index
 

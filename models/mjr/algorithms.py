@@ -1,12 +1,44 @@
 """The algorithms the arm can learn with, and how each is wired.
 
-Holds :class:`Algorithm` and :data:`ALGORITHMS`, the names ``MultiJointRobot(algorithm=...)``
-accepts.
+Holds :class:`Algorithm`, its :class:`Wiring` and :data:`ALGORITHMS`, the names
+``MultiJointRobot(algorithm=...)`` accepts. The wiring is data: the Mesa model builds its
+activation from it and the compiled engine reads the same flags, so neither branches on family
+names.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
+
+from mesa_rtd import InfluenceActivation, InfluenceGraph
+
+
+@dataclass(frozen=True)
+class Wiring:
+    """How the learners of a family are connected.
+
+    Attributes:
+        joint: One learner for the whole arm, over the composite state and action.
+        chain_feedback: Feedback travels up the chain (RTD); ``max_influence_distance`` applies.
+        simultaneous: Every learner observes before any acts.
+        split_reward: The learners that hear the environment share its reward equally.
+    """
+
+    joint: bool = False
+    chain_feedback: bool = False
+    simultaneous: bool = False
+    split_reward: bool = False
+
+
+#: The wiring of each family.
+FAMILIES: dict[str, Wiring] = {
+    "rtd": Wiring(chain_feedback=True),
+    "independent": Wiring(),
+    "local-joint": Wiring(simultaneous=True, split_reward=True),
+    "joint": Wiring(joint=True),
+}
 
 
 @dataclass(frozen=True)
@@ -17,11 +49,42 @@ class Algorithm:
         rule: The TD rule of each learner (``None``: the model's ``joint_rule``).
         family: ``"rtd"`` (feedback along the chain), ``"independent"`` (each segment alone,
             global reward), ``"local-joint"`` (each alone on its own state, all observing before
-            any acts, the reward shared) or ``"joint"`` (one learner for the whole arm).
+            any acts, the reward shared) or ``"joint"`` (one learner for the whole arm); its
+            :class:`Wiring` is :data:`FAMILIES` ``[family]``.
     """
 
     rule: str | None
     family: str
+
+    @property
+    def wiring(self) -> Wiring:
+        """The flags of :attr:`family`."""
+        return FAMILIES[self.family]
+
+    def learner_rule(self, joint_rule: str) -> str:
+        """The rule its learners use, given the model's ``joint_rule``."""
+        return self.rule or joint_rule
+
+    def influence_distance(self, max_influence_distance: int | None) -> int | None:
+        """Farthest influence distance feedback travels (0: none; ``None``: the whole chain)."""
+        return max_influence_distance if self.wiring.chain_feedback else 0
+
+    def activation(
+        self, agents: Sequence[Any], max_influence_distance: int | None
+    ) -> InfluenceActivation:
+        """The activation over the arm's learning ``agents`` (the segments, or the joint agent).
+
+        A joint learner is a single node; the others form the chain root→terminal.
+        """
+        wiring = self.wiring
+        if wiring.joint:
+            return InfluenceActivation(InfluenceGraph([], nodes=list(agents)), max_distance=0)
+        return InfluenceActivation(
+            InfluenceGraph.chain(agents),
+            max_distance=self.influence_distance(max_influence_distance),
+            simultaneous=wiring.simultaneous,
+            split_reward=wiring.split_reward,
+        )
 
 
 #: The algorithm names the model accepts.
@@ -37,4 +100,4 @@ ALGORITHMS: dict[str, Algorithm] = {
 }
 
 
-__all__ = ["ALGORITHMS", "Algorithm"]
+__all__ = ["ALGORITHMS", "FAMILIES", "Algorithm", "Wiring"]

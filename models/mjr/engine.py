@@ -8,10 +8,30 @@ integer seed it returns the model's per-episode rows and final Q-tables exactly:
     arm.run_model()
     arm.datacollector.get_model_vars_dataframe()   # == run_compiled(seed, **params).episodes
 
+What is shared and what is mirrored:
+
+* The arm's physics is not here. Forward kinematics, rotations, the cell of a point, target
+  draws, the reward, the deadlock test and the state encoder are the functions of
+  :mod:`models.mjr.physics`, which the Mesa model calls as Python and this module compiles
+  unchanged (:data:`COMPILED_PHYSICS`). A new encoder or reward there is one function and a
+  code; both engines see it.
+* The learners are mirrored. The kernels below (ε-greedy, the dense and sparse Q-tables and
+  trace stores, the five rules with the gain guard and the value-range guard, the chain
+  activation) re-implement :mod:`mesa_rtd.td`, :mod:`mesa_rtd.values`,
+  :mod:`mesa_rtd.policies` and :mod:`mesa_rtd.activation` for speed. The Python classes are the
+  reference, these kernels the fast path, and the equality tests (``tests/test_engine.py``,
+  every algorithm and rule, rows, tables and generator state compared exactly) the contract
+  between them: a change to a rule is made there first, then here until the tests pass.
+* The codes are derived, not declared: the wiring flags from
+  :attr:`~models.mjr.algorithms.Algorithm.wiring`, the rule behaviour from the classes in
+  :data:`mesa_rtd.td.RULES`, the output columns from
+  :data:`~models.mjr.episodes.EPISODE_COLUMNS`, the table shape from the state encoder's
+  ``n_states`` and :data:`~models.mjr.physics.N_ACTIONS`.
+
 Equal, not similar: the kernels repeat the model's floating-point operations in the model's
 order (TD errors, the gain guard, traces faded and applied entry by entry, CPython's
-compensated ``sum()`` in the ε-greedy mean and the deadlock test, the geometry from the same
-cos/sin tables), and they draw from a ``numpy.random.Generator`` seeded like Mesa's
+compensated ``sum()`` in the ε-greedy mean as :meth:`mesa_rtd.DenseQTable.mean` takes it; the
+physics is the same code), and they draw from a ``numpy.random.Generator`` seeded like Mesa's
 ``model.rng`` (``np.random.default_rng(seed)``; Mesa draws nothing from it at construction), in
 the model's order. numba's ``Generator.random()`` and ``Generator.integers(low, high[, size])``
 advance the same bit generator as NumPy's and give the same numbers, so every ε-greedy draw,
@@ -20,52 +40,152 @@ tie-break and random target matches; the generator's state after a run equals th
 
 Supported: every algorithm in :data:`~models.mjr.model.ALGORITHMS`, every rule as
 ``joint_rule``, accumulating and replacing traces, ε-greedy, ``max_influence_distance``, the
-default, an explicit or a random target, the default :class:`~models.mjr.world.LinkOrientation`
-state and :class:`~models.mjr.world.GrandPrixReward` reward (any ``grand_prix`` and ``scale``),
-and every numeric parameter of the model. JAL's sparse joint table is a numba typed dict keyed
-by the joint state packed base 72 into two int64 words (ten segment states each), so arms up to
-21 segments fit. Anything else (softmax, a custom state encoder or reward, ``segment_class``,
-``learner_class``, ``segment_reporters``, a seed that is not an integer) raises ``ValueError``
-naming the parameter: use the Mesa model for those.
+default, an explicit or a random target, the state encoders and rewards of
+:mod:`models.mjr.physics` (today :class:`~models.mjr.world.LinkOrientation` and
+:class:`~models.mjr.world.GrandPrixReward` with any ``grand_prix`` and ``scale``), and every
+numeric parameter of the model. JAL's sparse joint table is a numba typed dict keyed by the
+joint state packed base ``n_states`` into two int64 words, so arms up to
+:data:`MAX_JOINT_SEGMENTS` segments fit. Anything else (softmax, a custom state encoder or
+reward, ``segment_class``, ``learner_class``, ``segment_reporters``, a seed that is not an
+integer) raises ``ValueError`` naming the parameter: use the Mesa model for those.
+
+Compiled code is cached on disk (numba ``cache=True``). numba stamps a cache with the source
+of the file a function is defined in only, so the kernels are cached in a folder named after a
+hash of :mod:`models.mjr.physics` as well: editing the physics recompiles them.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 import numbers
+import os
+from collections import namedtuple
 from collections.abc import Iterator
 from dataclasses import dataclass
+from pathlib import Path
+from types import FunctionType, SimpleNamespace
 from typing import Any
 
+import numba
 import numpy as np
 import pandas as pd
 from numba import njit, types
 from numba.typed import Dict
 
+from mesa_rtd.td import RULES, PengQLambda, QLearning, Sarsa, SarsaLambda, WatkinsQLambda
+from models.mjr import physics
 from models.mjr.agents import Segment
-from models.mjr.algorithms import ALGORITHMS
 from models.mjr.episodes import EPISODE_COLUMNS
 from models.mjr.model import MultiJointRobot
-from models.mjr.world import (
-    _COS,
-    _SIN,
-    ROTATIONS,
-    STEP_DEGREES,
-    TURN,
-    GrandPrixReward,
-    LinkOrientation,
+from models.mjr.physics import COS, N_ACTIONS, ROTATIONS, SIN, STEP_DEGREES, TURN
+from models.mjr.world import GrandPrixReward, LinkOrientation
+
+__all__ = [
+    "COMPILED_PHYSICS",
+    "MAX_JOINT_SEGMENTS",
+    "EngineResult",
+    "JointTable",
+    "check_supported",
+    "compensated_mean",
+    "run_compiled",
+]
+
+
+# ------------------------------------------------------------------ the physics, compiled
+def _compile(module: Any, names: tuple[str, ...]) -> SimpleNamespace:
+    """``module``'s functions ``names`` compiled, each calling the compiled others.
+
+    Each is a copy of the Python function over a namespace in which the others are their
+    compiled copies, so the module itself stays plain Python for the Mesa model.
+    """
+    namespace = dict(vars(module))
+    compiled = {}
+    for name in names:
+        fn = getattr(module, name)
+        copy = FunctionType(fn.__code__, namespace, fn.__name__, fn.__defaults__, fn.__closure__)
+        namespace[name] = compiled[name] = njit(inline="always")(copy)
+    return SimpleNamespace(**compiled)
+
+
+#: The functions of :mod:`models.mjr.physics` as the kernels run them (numba dispatchers).
+COMPILED_PHYSICS = _compile(
+    physics,
+    (
+        "point_distance", "forward_kinematics", "rotate", "rotate_all", "cell_of", "draw_target",
+        "link_orientation", "encode_state", "grand_prix_reward", "step_reward", "is_deadlock",
+    ),
+)  # fmt: skip
+point_distance = COMPILED_PHYSICS.point_distance
+forward_kinematics = COMPILED_PHYSICS.forward_kinematics
+rotate = COMPILED_PHYSICS.rotate
+rotate_all = COMPILED_PHYSICS.rotate_all
+cell_of = COMPILED_PHYSICS.cell_of
+draw_target = COMPILED_PHYSICS.draw_target
+encode_state = COMPILED_PHYSICS.encode_state
+step_reward = COMPILED_PHYSICS.step_reward
+is_deadlock = COMPILED_PHYSICS.is_deadlock
+
+
+def _cache_dir() -> str:
+    """Where the kernels are cached: beside the usual cache, in a folder per physics source."""
+    digest = hashlib.sha256(Path(physics.__file__).read_bytes()).hexdigest()[:16]
+    root = numba.config.CACHE_DIR or os.path.join(os.path.dirname(__file__), "__pycache__")
+    return os.path.join(root, f"engine-physics-{digest}")
+
+
+def _cached(**options: Any) -> Any:
+    """``njit(cache=True)`` with the cache in :func:`_cache_dir` (chosen at decoration)."""
+
+    def decorate(fn: Any) -> Any:
+        saved = numba.config.CACHE_DIR
+        numba.config.CACHE_DIR = _CACHE_DIR
+        try:
+            return njit(cache=True, **options)(fn)
+        finally:
+            numba.config.CACHE_DIR = saved
+
+    return decorate
+
+
+_CACHE_DIR = _cache_dir()
+
+# ------------------------------------------------------------------------ derived codes
+#: How each shipped rule class fades its traces.
+_NO_TRACES, _TRACES, _GREEDY_TRACES = 0, 1, 2
+#: The kernels' version of each rule class of mesa_rtd.td.RULES: (bootstraps from the chosen
+#: action's value, how traces fade, Peng's trace error). A class missing here is refused.
+_COMPILED_RULES = {
+    QLearning: (False, _NO_TRACES, False),
+    Sarsa: (True, _NO_TRACES, False),
+    SarsaLambda: (True, _TRACES, False),
+    WatkinsQLambda: (False, _GREEDY_TRACES, False),
+    PengQLambda: (False, _TRACES, True),
+}
+#: The codes physics.encode_state and physics.step_reward take, by encoder and reward class.
+_ENCODERS = {LinkOrientation: LinkOrientation.code}
+_REWARDS = {GrandPrixReward: GrandPrixReward.code}
+
+#: The kernel's per-episode outputs: integer and float columns of EPISODE_COLUMNS.
+_INT_COLUMNS = ("Steps", "Success", "Deadlock", "GuardSteps")
+_FLOAT_COLUMNS = ("MeanRTDError", "FinalDistance", "PathLength", "StraightDistance", "RootRotation")
+_I_STEPS, _I_SUCCESS, _I_DEADLOCK, _I_GUARD = (_INT_COLUMNS.index(c) for c in _INT_COLUMNS)
+_F_ERROR, _F_FINAL, _F_PATH, _F_STRAIGHT, _F_ROOT = (
+    _FLOAT_COLUMNS.index(c) for c in _FLOAT_COLUMNS
 )
+assert {"Episode", *_INT_COLUMNS, *_FLOAT_COLUMNS} == set(EPISODE_COLUMNS)
 
-__all__ = ["EngineResult", "JointTable", "run_compiled"]
 
-#: Rule codes of the kernels; a rule missing here is refused (use the Mesa model).
-_RULES = {"q": 0, "sarsa": 1, "sarsa-lambda": 2, "watkins-q-lambda": 3, "peng-q-lambda": 4}
-_Q, _SARSA, _SARSA_LAMBDA, _WATKINS, _PENG = range(5)
-#: The wirings of models.mjr.model.ALGORITHMS the kernel implements.
-_FAMILIES = ("rtd", "independent", "local-joint", "joint")
+def _states_per_word(n_states: int) -> int:
+    """How many states of ``n_states`` values one int64 holds packed (n_states^k < 2^63)."""
+    k = 0
+    while n_states ** (k + 1) < 2**63:
+        k += 1
+    return k
+
 
 #: Segment states packed per int64 word of a joint state (72^10 < 2^63).
-_STATES_PER_WORD = 10
+_STATES_PER_WORD = _states_per_word(TURN)
 #: Most segments a JAL arm may have: its joint state must fit in two words.
 MAX_JOINT_SEGMENTS = 2 * _STATES_PER_WORD + 1
 
@@ -73,9 +193,35 @@ _JOINT_KEY = types.UniTuple(types.int64, 2)
 _JOINT_ROW = types.DictType(types.int64, types.float64)
 _TRACE_KEY = types.UniTuple(types.int64, 3)
 
-# Columns of the per-episode output arrays.
-_I_STEPS, _I_SUCCESS, _I_DEADLOCK, _I_GUARD = range(4)
-_F_ERROR, _F_FINAL, _F_PATH, _F_STRAIGHT, _F_ROOT = range(5)
+#: The numbers of a run the kernels read (a record of scalars).
+Params = namedtuple(
+    "Params",
+    [
+        "joint", "simultaneous", "split_reward", "max_distance", "sarsa_style", "trace_mode",
+        "peng", "replacing", "alpha", "gamma", "trace_decay", "epsilon", "n_states",
+        "states_per_word", "encoder", "reward", "base_x", "base_y", "segment_length",
+        "cell_size", "turn", "random_target", "target_c", "target_r", "max_episode_steps",
+        "max_episodes", "use_limit", "limit", "window", "cutoff",
+    ],
+)  # fmt: skip
+#: The tables of a run: the initial pose, influence weights by distance, cos and sin of the
+#: headings, the reward's parameters.
+Tables = namedtuple("Tables", "initial_headings weights cos_t sin_t reward_params")
+# The learners' state is kept in plain arrays indexed by the fields below: a numba record of
+# arrays costs an atomic incref and decref on every access to a member, which outweighed the
+# arithmetic many times over.
+#: Dense learners' integers (learner, field): the span of trace entries marked since the last
+#: clear (every trace outside it is 0, and stays 0 when faded), whether any is, the current
+#: pair and whether there is one. Their Q-tables are q (learner, state, action) and the traces
+#: ef (learner, state·N_ACTIONS + action).
+_DENSE_FIELDS = ("span_low", "span_high", "any", "pair_s", "pair_a", "has_pair")
+_SPAN_LOW, _SPAN_HIGH, _ANY, _PAIR_S, _PAIR_A, _HAS_PAIR = range(len(_DENSE_FIELDS))
+#: Every learner's step accumulators (TDLearner._reset_step) and its value range
+#: [low − slack, high + slack] (the tables' initial value is 0.0), as (learner, field).
+_STEP_FIELDS = ("value", "has", "rate", "current", "trace", "abs", "weight", "low", "high", "slack")
+_VALUE, _HAS, _RATE, _CURRENT, _TRACE, _ABS, _WEIGHT, _LOW, _HIGH, _SLACK = range(len(_STEP_FIELDS))
+# The joint learner: rows {state: {action: value}}, traces {(state, action): e}, and its current
+# pair (state words, action, whether it has one) in a 4-array.
 
 
 @dataclass(frozen=True)
@@ -114,8 +260,8 @@ class EngineResult:
     Attributes:
         episodes: One row per finished episode with the model's reporter columns and dtypes
             (``MultiJointRobot.datacollector.get_model_vars_dataframe()``).
-        tables: The final Q-tables, one per learner, root first: ``(72, 3)`` float arrays
-            (``DenseQTable.array``), or for ``jal`` one :class:`JointTable`.
+        tables: The final Q-tables, one per learner, root first: ``(n_states, N_ACTIONS)``
+            float arrays (``DenseQTable.array``), or for ``jal`` one :class:`JointTable`.
         rng_state: The generator's ``bit_generator.state`` after the run (the model's
             ``model.rng.bit_generator.state`` after ``run_model()``).
     """
@@ -126,9 +272,6 @@ class EngineResult:
 
 
 # ------------------------------------------------------------------ arithmetic as in Python
-# The hot path lives in _run itself, and its helpers take and return scalars only: every array
-# or typed-dict argument of a compiled call costs an atomic incref and decref in numba, which
-# outweighed the arithmetic many times over.
 @njit(cache=True)
 def _neumaier_add(total, compensation, x):
     """One step of CPython 3.12's ``sum()`` of floats (Neumaier's compensated summation)."""
@@ -148,51 +291,47 @@ def _neumaier_end(total, compensation):
     return total
 
 
-@njit(cache=True)
-def _max3(v0, v1, v2):
-    """``max(row)`` of a row of three actions: the first maximum, as Python's max keeps it."""
-    best = v0
-    if v1 > best:
-        best = v1
-    if v2 > best:
-        best = v2
-    return best
+@njit(cache=True, inline="always")
+def compensated_mean(values):
+    """``sum(values) / len(values)`` of a non-empty float array, with CPython's ``sum()``.
+
+    The mirror of :meth:`mesa_rtd.DenseQTable.mean` (which sums a row with the builtin): the
+    one place the kernels follow CPython's compensated summation rather than a plain loop.
+    """
+    total = 0.0 + values[0]  # sum() starts from the int 0
+    compensation = 0.0
+    for i in range(1, values.shape[0]):
+        total, compensation = _neumaier_add(total, compensation, values[i])
+    return _neumaier_end(total, compensation) / values.shape[0]
 
 
 @njit(cache=True)
-def _mean3(v0, v1, v2):
-    """``DenseQTable.mean`` of a row of three: ``sum(row) / len(row)`` with CPython's sum."""
-    total, compensation = _neumaier_add(0.0 + v0, 0.0, v1)  # sum() starts from the int 0
-    total, compensation = _neumaier_add(total, compensation, v2)
-    return _neumaier_end(total, compensation) / 3
-
-
-@njit(cache=True)
-def _distance(x0, y0, x1, y1):
-    """``world.point_distance``."""
-    dx = x1 - x0
-    dy = y1 - y0
-    return math.sqrt(dx * dx + dy * dy)
-
-
-@njit(cache=True)
-def _wrap(heading):
-    """A heading in (-72, 144) brought into [0, 72): ``heading % TURN``."""
-    if heading < 0:
-        return heading + 72
-    if heading >= 72:
-        return heading - 72
-    return heading
-
-
-@njit(cache=True)
-def _trace_discount(rule, gamma, trace_decay, greedy):
+def _trace_discount(trace_mode, gamma, trace_decay, greedy):
     """``TDLearner.trace_discount`` of each rule."""
-    if rule in (_SARSA_LAMBDA, _PENG):
+    if trace_mode == _TRACES:
         return gamma * trace_decay
-    if rule == _WATKINS:
+    if trace_mode == _GREEDY_TRACES:
         return gamma * trace_decay if greedy else 0.0
     return 0.0
+
+
+@njit(cache=True)
+def _gain_guard(rate, trace_here, current_step, trace_step):
+    """``TDLearner.learn``'s guard: a step of gain above 1 is scaled back to gain 1."""
+    gain = rate * (1.0 + trace_here)
+    if gain > 1.0:
+        return current_step / gain, trace_step / gain, True
+    return current_step, trace_step, False
+
+
+@njit(cache=True)
+def _in_range(value, low, high):
+    """``TDLearner.learn``'s range: ``value`` stopped at [low, high]; and whether it was."""
+    if value > high:
+        return high, True
+    if value < low:
+        return low, True
+    return value, False
 
 
 @njit(cache=True)
@@ -203,6 +342,8 @@ def _receive(
     """``TDLearner.receive`` on a learner's step accumulators and range; returns them updated.
 
     ``value`` is Q(s_t, a_t) before learning, ``best`` max Q(s_t, ·) (Peng's trace error).
+    Scalars in and out: it runs once per message, and every array argument of a compiled call
+    costs an atomic incref and decref.
     """
     error = reward + gamma * next_value - value
     target = value + error
@@ -225,69 +366,6 @@ def _receive(
 
 
 @njit(cache=True)
-def _gain_guard(rate, trace_here, current_step, trace_step):
-    """``TDLearner.learn``'s guard: a step of gain above 1 is scaled back to gain 1."""
-    gain = rate * (1.0 + trace_here)
-    if gain > 1.0:
-        return current_step / gain, trace_step / gain, True
-    return current_step, trace_step, False
-
-
-@njit(cache=True)
-def _in_range(value, low, high):
-    """``TDLearner.learn``'s range: ``value`` stopped at [low, high]; and whether it was."""
-    if value > high:
-        return high, True
-    if value < low:
-        return low, True
-    return value, False
-
-
-# ------------------------------------------------------------------- geometry and episodes
-@njit(cache=True)
-def _draw_target(rng, headings0, base_x, base_y, seg_len, cos_t, sin_t, cell_size, start):
-    """``MultiJointRobot._draw_target``; ``ok`` is false where the model raises."""
-    n = headings0.shape[0]
-    for _ in range(1000):
-        turns = rng.integers(0, 72, size=n - 1)
-        heading = headings0[0]
-        x = base_x + seg_len * cos_t[heading]
-        y = base_y + seg_len * sin_t[heading]
-        for m in range(n - 1):
-            heading = (heading + turns[m]) % 72
-            x += seg_len * cos_t[heading]
-            y += seg_len * sin_t[heading]
-        column = math.floor(x / cell_size)
-        row = math.floor(y / cell_size)
-        if column != start[0] or row != start[1]:
-            return True, column, row
-    return False, -1, -1
-
-
-@njit(cache=True)
-def _is_deadlock(trail_x, trail_y, n_pushed, cell_size):
-    """``MultiJointRobot._is_deadlock`` over a ring buffer of the last ``window`` tips."""
-    window = trail_x.shape[0]
-    m = min(n_pushed, window)
-    first = n_pushed - m
-    sx = 0.0 + trail_x[first % window]
-    sy = 0.0 + trail_y[first % window]
-    cx = 0.0
-    cy = 0.0
-    for i in range(first + 1, n_pushed):
-        sx, cx = _neumaier_add(sx, cx, trail_x[i % window])
-        sy, cy = _neumaier_add(sy, cy, trail_y[i % window])
-    mean_x = _neumaier_end(sx, cx) / m
-    mean_y = _neumaier_end(sy, cy) / m
-    spread = _distance(trail_x[first % window], trail_y[first % window], mean_x, mean_y)
-    for i in range(first + 1, n_pushed):
-        d = _distance(trail_x[i % window], trail_y[i % window], mean_x, mean_y)
-        if d > spread:
-            spread = d
-    return spread < cell_size
-
-
-@njit(cache=True)
 def _grow(ints, floats, n):
     """The per-episode arrays, doubled if row ``n`` does not fit."""
     if n < ints.shape[0]:
@@ -300,15 +378,19 @@ def _grow(ints, floats, n):
 
 
 # ----------------------------------------------------------- the joint learner (SparseQTable)
-@njit(cache=True)
-def _joint_key(headings, k):
-    """The joint state (headings[1], …, headings[k]) packed base 72: (high word, low word)."""
+@njit(cache=True, inline="always")
+def _joint_key(p, headings):
+    """The joint state (the members' states, member 0 first) packed base ``n_states``.
+
+    Returns (high word, low word), ``states_per_word`` states to a word.
+    """
+    k = headings.shape[0] - 1
     low = 0
-    for m in range(min(k, _STATES_PER_WORD) - 1, -1, -1):
-        low = low * 72 + headings[m + 1]
+    for m in range(min(k, p.states_per_word) - 1, -1, -1):
+        low = low * p.n_states + encode_state(p.encoder, headings, m)
     high = 0
-    for m in range(k - 1, _STATES_PER_WORD - 1, -1):
-        high = high * 72 + headings[m + 1]
+    for m in range(k - 1, p.states_per_word - 1, -1):
+        high = high * p.n_states + encode_state(p.encoder, headings, m)
     return (high, low)
 
 
@@ -473,97 +555,168 @@ def _joint_entries(rows):
     return words, actions, values
 
 
-# ----------------------------------------------------------------------------- the run kernel
-@njit(cache=True)
-def _run(
-    rng, headings0, joint, simultaneous, split_reward, max_distance, rule, replacing,
-    alpha, gamma, trace_decay, epsilon, weights, n_states, rotations, cos_t, sin_t,
-    base_x, base_y, seg_len, cell_size, step_degrees, random_target, fixed_target, start_cell,
-    grand_prix, scale, max_episode_steps, max_episodes, use_limit, limit, window, cutoff,
-):  # fmt: skip
+# ------------------------------------------------------------------------------ the kernels
+# The pieces of a run, inlined into _run. The dense learners' act and feed-back steps are
+# written in _run's step loop itself: numba increfs and decrefs every array handed to an
+# inlined function whose body branches and loops, once per call, and for those two (called
+# every step, with five to seven arrays) that made the engine half as slow again (measured
+# with perf: NRT atomics 12× as many as without). The joint learner's kernels work on typed
+# dicts, which cost their calls anyway; the others run once per episode.
+@njit(cache=True, inline="always")
+def _act_joint(rng, p, rows, traces, pair, acc, headings, turns):
+    """``JointAgent.act()``: one ε-greedy composite action, each member's share performed."""
+    n_acting = headings.shape[0] - 1
+    n_joint = N_ACTIONS**n_acting
+    key = _joint_key(p, headings)
+    if rng.random() < p.epsilon:
+        a = rng.integers(0, n_joint)
+        greedy = _sparse_get(rows, key, a) == _sparse_best(rows, key, n_joint)
+    else:
+        a = _sparse_greedy(rng, rows, key, n_joint)
+        greedy = True
+    discount = _trace_discount(p.trace_mode, p.gamma, p.trace_decay, greedy)
+    previous = (pair[0], pair[1], pair[2])
+    _start_joint(key, a, discount, previous, pair[3] != 0, p.replacing, p.cutoff, traces)
+    pair[0], pair[1], pair[2], pair[3] = key[0], key[1], a, 1
+    for field in range(_HAS, _WEIGHT + 1):  # _reset_step
+        acc[0, field] = 0.0
+    composite = a
+    for m in range(n_acting):
+        turns[m] = ROTATIONS[composite % N_ACTIONS]
+        composite //= N_ACTIONS
+    rotate_all(headings, turns, p.turn)
+
+
+@njit(cache=True, inline="always")
+def _feed_back_joint(p, rows, traces, pair, acc, headings, reward, reached):
+    """``activation.feed_back`` of the joint learner: (its error, guarded steps)."""
+    n_joint = N_ACTIONS ** (headings.shape[0] - 1)
+    key = (pair[0], pair[1])
+    action = pair[2]
+    next_value = 0.0
+    if not reached:
+        after = _joint_key(p, headings)
+        next_value = _sparse_best(rows, after, n_joint)
+        if p.sarsa_style:
+            mean = _sparse_mean(rows, after, n_joint)
+            next_value = (1.0 - p.epsilon) * next_value + p.epsilon * mean
+    has_traces = len(traces) > 0
+    best = _sparse_best(rows, key, n_joint) if p.peng and has_traces else 0.0
+    if acc[0, _HAS] == 0.0:
+        acc[0, _VALUE] = _sparse_get(rows, key, action)
+        acc[0, _HAS] = 1.0
+    (
+        acc[0, _RATE], acc[0, _CURRENT], acc[0, _TRACE], acc[0, _ABS], acc[0, _WEIGHT],
+        acc[0, _LOW], acc[0, _HIGH], acc[0, _SLACK],
+    ) = _receive(
+        acc[0, _VALUE], acc[0, _RATE], acc[0, _CURRENT], acc[0, _TRACE], acc[0, _ABS],
+        acc[0, _WEIGHT], acc[0, _LOW], acc[0, _HIGH], acc[0, _SLACK], reward, next_value, 1.0,
+        p.alpha, p.gamma, has_traces, p.peng, best,
+    )  # fmt: skip
+    # TDLearner.learn
+    if acc[0, _WEIGHT] == 0.0:
+        return 0.0, 0
+    trace_here = traces.get((key[0], key[1], action), 0.0)
+    current_step, trace_step, guarded = _gain_guard(
+        acc[0, _RATE], trace_here, acc[0, _CURRENT], acc[0, _TRACE]
+    )
+    low = acc[0, _LOW] - acc[0, _SLACK]
+    high = acc[0, _HIGH] + acc[0, _SLACK]
+    if trace_step != 0.0:
+        guarded |= _apply_joint(rows, traces, trace_step, low, high)
+    value, hit = _in_range(_sparse_get(rows, key, action) + current_step, low, high)
+    if key not in rows:
+        rows[key] = Dict.empty(types.int64, types.float64)
+    rows[key][action] = value
+    return acc[0, _ABS] / acc[0, _WEIGHT], guarded or hit
+
+
+@njit(cache=True, inline="always")
+def _end_episode(p, ef, di, acc, traces, pair):
+    """``activation.end_episode``: traces cleared, no current pair, the range widened by slack."""
+    for i in range(acc.shape[0]):
+        acc[i, _LOW] -= acc[i, _SLACK]
+        acc[i, _HIGH] += acc[i, _SLACK]
+        acc[i, _SLACK] = 0.0
+    if p.joint:
+        traces.clear()
+        pair[3] = 0
+        return
+    n_cells = ef.shape[1]
+    for j in range(di.shape[0]):
+        if di[j, _ANY]:
+            ef[j, di[j, _SPAN_LOW] : di[j, _SPAN_HIGH]] = 0.0
+            di[j, _SPAN_LOW] = n_cells
+            di[j, _SPAN_HIGH] = 0
+            di[j, _ANY] = 0
+        di[j, _HAS_PAIR] = 0
+
+
+@njit(cache=True, inline="always")
+def _draw(rng, p, initial_headings, cos_t, sin_t, xs, ys):
+    """``Arm.draw_target``: (ok, column, row)."""
+    return draw_target(
+        rng, initial_headings, p.base_x, p.base_y, p.segment_length, p.cell_size, cos_t, sin_t,
+        p.turn, xs, ys,
+    )  # fmt: skip
+
+
+@_cached()
+def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
     """Every step of every episode of ``MultiJointRobot.run_model()``.
+
+    ``p`` holds the run's numbers (:class:`Params`), the other arguments its tables
+    (:class:`Tables`, unpacked): numba increfs and decrefs an array taken out of a record at
+    every use, while an array argument is borrowed, which made a step half as fast again.
 
     Returns ``(status, n_episodes, ints, floats, q, rows)``: status 0, or 1 where the model
     raises "could not draw a random target"; the per-episode integer and float columns; the
     dense Q-tables (learner, state, action); the joint learner's rows.
     """
-    n_segments = headings0.shape[0]
+    n_segments = initial_headings.shape[0]
     n_acting = n_segments - 1
-    n_cells = n_states * 3
-    sarsa_style = rule in (_SARSA, _SARSA_LAMBDA)
-    peng = rule == _PENG
-
-    # Dense learners: Q, the traces flattened to (learner, state·3 + action) with the span of
-    # entries marked since the last clear (every trace outside it is 0, and stays 0 when
-    # faded), and the current pair.
-    n_dense = 0 if joint else n_acting
-    q = np.zeros((n_dense, n_states, 3))
+    n_dense = 0 if p.joint else n_acting
+    n_cells = p.n_states * N_ACTIONS
+    q = np.zeros((n_dense, p.n_states, N_ACTIONS))
     qf = q.reshape((n_dense, n_cells))
     ef = np.zeros((n_dense, n_cells))
-    span_low = np.full(n_dense, n_cells, np.int64)
-    span_high = np.zeros(n_dense, np.int64)
-    any_trace = np.zeros(n_dense, np.bool_)
-    pair_s = np.zeros(n_dense, np.int64)
-    pair_a = np.zeros(n_dense, np.int64)
-    has_pair = np.zeros(n_dense, np.bool_)
-    # Step accumulators of every learner (TDLearner._reset_step).
-    n_learners = 1 if joint else n_acting
-    acc_value = np.zeros(n_learners)
-    acc_has = np.zeros(n_learners, np.bool_)
-    acc_rate = np.zeros(n_learners)
-    acc_current = np.zeros(n_learners)
-    acc_trace = np.zeros(n_learners)
-    acc_abs = np.zeros(n_learners)
-    acc_weight = np.zeros(n_learners)
-    # TDLearner's range: [low − slack, high + slack] (DenseQTable's initial value is 0.0).
-    range_low = np.zeros(n_learners)
-    range_high = np.zeros(n_learners)
-    slack = np.zeros(n_learners)
-    # Environment-facing learners: those no learner downstream sends feedback to.
-    n_environment = n_acting if max_distance == 0 else 1
-
-    # The joint learner: rows {state: {action: value}}, traces {(state, action): e}.
-    n_joint = 3**n_acting if joint else 1
+    di = np.zeros((n_dense, len(_DENSE_FIELDS)), np.int64)
+    di[:, _SPAN_LOW] = n_cells
+    acc = np.zeros((1 if p.joint else n_acting, len(_STEP_FIELDS)))
     rows = Dict.empty(_JOINT_KEY, _JOINT_ROW)
     traces = Dict.empty(_TRACE_KEY, types.float64)
-    joint_key = (0, 0)
-    joint_action = 0
-    joint_has_pair = False
+    pair = np.zeros(4, np.int64)
+    turns = np.zeros(n_acting, np.int64)  # this step's rotation of each acting segment
+    ints = np.zeros((min(p.max_episodes, 1024), len(_INT_COLUMNS)), np.int64)
+    floats = np.zeros((min(p.max_episodes, 1024), len(_FLOAT_COLUMNS)))
+    trail_x = np.zeros(p.window)
+    trail_y = np.zeros(p.window)
+    xs = np.zeros(n_segments + 1)
+    ys = np.zeros(n_segments + 1)
+    headings = initial_headings.copy()
 
-    turn = np.zeros(n_acting, np.int64)  # this step's rotation of each acting segment
-    ints = np.zeros((min(max_episodes, 1024), 4), np.int64)
-    floats = np.zeros((min(max_episodes, 1024), 5))
-    trail_x = np.zeros(window)
-    trail_y = np.zeros(window)
-    headings = headings0.copy()
-
-    target_c = fixed_target[0]
-    target_r = fixed_target[1]
-    if random_target:
-        ok, target_c, target_r = _draw_target(
-            rng, headings0, base_x, base_y, seg_len, cos_t, sin_t, cell_size, start_cell
-        )
+    target_c = p.target_c
+    target_r = p.target_r
+    if p.random_target:
+        ok, target_c, target_r = _draw(rng, p, initial_headings, cos_t, sin_t, xs, ys)
         if not ok:
             return 1, 0, ints, floats, q, rows
 
+    max_episodes = p.max_episodes
     episode = 1
     while True:
         # _start_episode
-        headings[:] = headings0
-        tip_x = base_x
-        tip_y = base_y
-        for k in range(n_segments):
-            tip_x += seg_len * cos_t[headings[k]]
-            tip_y += seg_len * sin_t[headings[k]]
-        if random_target and episode > 1:
-            ok, target_c, target_r = _draw_target(
-                rng, headings0, base_x, base_y, seg_len, cos_t, sin_t, cell_size, start_cell
-            )
+        headings[:] = initial_headings
+        tip_x, tip_y = forward_kinematics(
+            headings, p.base_x, p.base_y, p.segment_length, cos_t, sin_t, xs, ys
+        )
+        if p.random_target and episode > 1:
+            ok, target_c, target_r = _draw(rng, p, initial_headings, cos_t, sin_t, xs, ys)
             if not ok:
                 return 1, episode - 1, ints, floats, q, rows
-        center_x = (target_c + 0.5) * cell_size
-        center_y = (target_r + 0.5) * cell_size
-        final_distance = _distance(tip_x, tip_y, center_x, center_y)
+        center_x = (target_c + 0.5) * p.cell_size
+        center_y = (target_r + 0.5) * p.cell_size
+        final_distance = point_distance(tip_x, tip_y, center_x, center_y)
         start_x = tip_x
         start_y = tip_y
         trail_x[0] = tip_x
@@ -578,249 +731,208 @@ def _run(
             break  # the model starts (and draws the target of) one episode past its last
 
         while True:
-            # ---------------------------------------------------------------- step(): act
+            # step()
             previous_x = tip_x
             previous_y = tip_y
             previous_distance = final_distance
-            if joint:
-                key = _joint_key(headings, n_acting)
-                if rng.random() < epsilon:
-                    a = rng.integers(0, n_joint)
-                    greedy = _sparse_get(rows, key, a) == _sparse_best(rows, key, n_joint)
-                else:
-                    a = _sparse_greedy(rng, rows, key, n_joint)
-                    greedy = True
-                discount = _trace_discount(rule, gamma, trace_decay, greedy)
-                previous = (joint_key[0], joint_key[1], joint_action)
-                _start_joint(key, a, discount, previous, joint_has_pair, replacing, cutoff, traces)
-                joint_key = key
-                joint_action = a
-                joint_has_pair = True
-                acc_has[0] = False
-                acc_rate[0] = acc_current[0] = acc_trace[0] = acc_abs[0] = acc_weight[0] = 0.0
-                composite = a
-                for m in range(n_acting):
-                    turn[m] = rotations[composite % 3]
-                    composite //= 3
+            if p.joint:
+                _act_joint(rng, p, rows, traces, pair, acc, headings, turns)
             else:
-                # Segment j sees the link it rotates turned by every segment before it that
-                # has acted (sequential) or by none (simultaneous).
-                offset = 0
+                # activation.act() of the segments' own learners. Per segment: observe,
+                # EpsilonGreedy.select, TDLearner.start with DenseTraces, _reset_step, perform.
+                if p.simultaneous:
+                    for j in range(n_acting):  # every segment observes before any acts
+                        turns[j] = encode_state(p.encoder, headings, j)
                 for j in range(n_acting):
-                    s = _wrap(headings[j + 1] + offset)
-                    # EpsilonGreedy.select
-                    v0 = q[j, s, 0]
-                    v1 = q[j, s, 1]
-                    v2 = q[j, s, 2]
-                    best = _max3(v0, v1, v2)
-                    if rng.random() < epsilon:
-                        a = rng.integers(0, 3)
+                    s = turns[j] if p.simultaneous else encode_state(p.encoder, headings, j)
+                    best = q[j, s, 0]
+                    for b in range(1, N_ACTIONS):
+                        if q[j, s, b] > best:
+                            best = q[j, s, b]
+                    if rng.random() < p.epsilon:
+                        a = rng.integers(0, N_ACTIONS)
                         greedy = q[j, s, a] == best
                     else:
                         greedy = True
-                        ties = (v0 == best) + (v1 == best) + (v2 == best)
+                        ties = 0
+                        for b in range(N_ACTIONS):
+                            ties += q[j, s, b] == best
                         k = rng.integers(0, ties) if ties > 1 else 0
                         a = 0
-                        for b in range(3):
+                        for b in range(N_ACTIONS):
                             if q[j, s, b] == best:
                                 if k == 0:
                                     a = b
                                     break
                                 k -= 1
-                    # TDLearner.start with DenseTraces
-                    discount = _trace_discount(rule, gamma, trace_decay, greedy)
+                    discount = _trace_discount(p.trace_mode, p.gamma, p.trace_decay, greedy)
                     if discount == 0.0:
-                        if any_trace[j]:
-                            ef[j, span_low[j] : span_high[j]] = 0.0
-                            span_low[j] = n_cells
-                            span_high[j] = 0
-                            any_trace[j] = False
+                        if di[j, _ANY]:
+                            ef[j, di[j, _SPAN_LOW] : di[j, _SPAN_HIGH]] = 0.0
+                            di[j, _SPAN_LOW] = n_cells
+                            di[j, _SPAN_HIGH] = 0
+                            di[j, _ANY] = 0
                     else:
-                        if has_pair[j]:
-                            marked = pair_s[j] * 3 + pair_a[j]
-                            if replacing:
+                        if di[j, _HAS_PAIR]:
+                            marked = di[j, _PAIR_S] * N_ACTIONS + di[j, _PAIR_A]
+                            if p.replacing:
                                 ef[j, marked] = 1.0
                             else:
                                 ef[j, marked] += 1.0
-                            any_trace[j] = True
-                            span_low[j] = min(span_low[j], marked)
-                            span_high[j] = max(span_high[j], marked + 1)
-                        if any_trace[j]:
-                            faded = ef[j, span_low[j] : span_high[j]]
+                            di[j, _ANY] = 1
+                            di[j, _SPAN_LOW] = min(di[j, _SPAN_LOW], marked)
+                            di[j, _SPAN_HIGH] = max(di[j, _SPAN_HIGH], marked + 1)
+                        if di[j, _ANY]:
+                            faded = ef[j, di[j, _SPAN_LOW] : di[j, _SPAN_HIGH]]
                             for i in range(faded.shape[0]):
                                 faded[i] *= discount
-                        if replacing:
-                            ef[j, s * 3 + a] = 0.0
-                    pair_s[j] = s
-                    pair_a[j] = a
-                    has_pair[j] = True
-                    acc_has[j] = False
-                    acc_rate[j] = acc_current[j] = acc_trace[j] = acc_abs[j] = 0.0
-                    acc_weight[j] = 0.0
-                    turn[j] = rotations[a]
-                    if not simultaneous:
-                        offset = _wrap(offset + turn[j])
-            # Every segment turns all links after it: link k turns by Σ_{m<k} turn[m].
-            offset = 0
-            for k in range(1, n_segments):
-                offset = _wrap(offset + turn[k - 1])
-                headings[k] = _wrap(headings[k] + offset)
-            if turn[0] != 0:
-                root_rotation += abs(turn[0]) * step_degrees
-
-            tip_x = base_x
-            tip_y = base_y
-            for k in range(n_segments):
-                tip_x += seg_len * cos_t[headings[k]]
-                tip_y += seg_len * sin_t[headings[k]]
-            distance = _distance(tip_x, tip_y, center_x, center_y)
-            reached = (
-                math.floor(tip_x / cell_size) == target_c
-                and math.floor(tip_y / cell_size) == target_r
+                        if p.replacing:
+                            ef[j, s * N_ACTIONS + a] = 0.0
+                    di[j, _PAIR_S] = s
+                    di[j, _PAIR_A] = a
+                    di[j, _HAS_PAIR] = 1
+                    for field in range(_HAS, _WEIGHT + 1):  # _reset_step (a slice view costs)
+                        acc[j, field] = 0.0
+                    turns[j] = ROTATIONS[a]
+                    if not p.simultaneous:
+                        rotate(headings, j, turns[j], p.turn)
+                if p.simultaneous:
+                    rotate_all(headings, turns, p.turn)
+            if turns[0] != 0:
+                root_rotation += abs(turns[0]) * STEP_DEGREES
+            tip_x, tip_y = forward_kinematics(
+                headings, p.base_x, p.base_y, p.segment_length, cos_t, sin_t, xs, ys
             )
-            reward = scale * (previous_distance - distance)
-            if reached:
-                reward = reward + grand_prix
-
-            # ------------------------------------ activation.feed_back(reward, reached)
-            share = reward / n_environment if split_reward else reward
-            total = 0.0
-            if joint:
-                chosen = 0.0
-                best = 0.0
-                if not reached:
-                    after = _joint_key(headings, n_acting)
-                    best = _sparse_best(rows, after, n_joint)
-                    if sarsa_style:
-                        mean = _sparse_mean(rows, after, n_joint)
-                        chosen = (1.0 - epsilon) * best + epsilon * mean
-                if not acc_has[0]:
-                    acc_value[0] = _sparse_get(rows, joint_key, joint_action)
-                    acc_has[0] = True
-                has_traces = len(traces) > 0
-                here = _sparse_best(rows, joint_key, n_joint) if peng and has_traces else 0.0
-                (
-                    acc_rate[0], acc_current[0], acc_trace[0], acc_abs[0], acc_weight[0],
-                    range_low[0], range_high[0], slack[0],
-                ) = _receive(
-                    acc_value[0], acc_rate[0], acc_current[0], acc_trace[0], acc_abs[0],
-                    acc_weight[0], range_low[0], range_high[0], slack[0], share,
-                    chosen if sarsa_style else best, 1.0, alpha, gamma, has_traces, peng, here,
-                )  # fmt: skip
-                # TDLearner.learn
-                error = 0.0
-                if acc_weight[0] != 0.0:
-                    trace_here = traces.get((joint_key[0], joint_key[1], joint_action), 0.0)
-                    current_step, trace_step, guarded = _gain_guard(
-                        acc_rate[0], trace_here, acc_current[0], acc_trace[0]
-                    )
-                    low = range_low[0] - slack[0]
-                    high = range_high[0] + slack[0]
-                    if trace_step != 0.0:
-                        guarded |= _apply_joint(rows, traces, trace_step, low, high)
-                    value, hit = _in_range(
-                        _sparse_get(rows, joint_key, joint_action) + current_step, low, high
-                    )
-                    if joint_key not in rows:
-                        rows[joint_key] = Dict.empty(types.int64, types.float64)
-                    rows[joint_key][joint_action] = value
-                    guard_steps += guarded or hit
-                    error = acc_abs[0] / acc_weight[0]
-                total += error
-                error_sum += total / 1
+            distance = point_distance(tip_x, tip_y, center_x, center_y)
+            column, row = cell_of(tip_x, tip_y, p.cell_size)
+            reached = column == target_c and row == target_r
+            reward = step_reward(p.reward, reward_params, previous_distance, distance, reached)
+            if p.joint:
+                error, guarded = _feed_back_joint(
+                    p, rows, traces, pair, acc, headings, reward, reached
+                )
             else:
+                # activation.feed_back(reward, reached) along the chain, terminal→root: each
+                # learner hears the environment (if no learner downstream feeds it back), learns
+                # (TDLearner.learn with both guards) and sends feedback(reward) upstream.
+                # Environment-facing learners: those no learner downstream sends feedback to.
+                n_environment = n_acting if p.max_distance == 0 else 1
+                share = reward / n_environment if p.split_reward else reward
+                total = 0.0
+                guarded_steps = 0
                 for j in range(n_acting - 1, -1, -1):
-                    s = pair_s[j]
-                    a = pair_a[j]
-                    if max_distance == 0 or j == n_acting - 1:
+                    if p.max_distance == 0 or j == n_acting - 1:
                         # environment_feedback(share, reached), weight influence_decay ** 0
-                        chosen = 0.0
-                        best = 0.0
+                        next_value = 0.0
                         if not reached:
-                            after = headings[j + 1]
-                            v0 = q[j, after, 0]
-                            v1 = q[j, after, 1]
-                            v2 = q[j, after, 2]
-                            best = _max3(v0, v1, v2)
-                            if sarsa_style:
-                                chosen = (1.0 - epsilon) * best + epsilon * _mean3(v0, v1, v2)
-                        if not acc_has[j]:
-                            acc_value[j] = q[j, s, a]
-                            acc_has[j] = True
-                        here = 0.0
-                        if peng and any_trace[j]:
-                            here = _max3(q[j, s, 0], q[j, s, 1], q[j, s, 2])
+                            after = encode_state(p.encoder, headings, j)
+                            next_value = q[j, after, 0]
+                            for b in range(1, N_ACTIONS):
+                                if q[j, after, b] > next_value:
+                                    next_value = q[j, after, b]
+                            if p.sarsa_style:
+                                mean = compensated_mean(q[j, after])
+                                next_value = (1.0 - p.epsilon) * next_value + p.epsilon * mean
+                        # _deliver, written out (it runs for every segment of the baselines)
+                        s = di[j, _PAIR_S]
+                        traced = di[j, _ANY] != 0
+                        if acc[j, _HAS] == 0.0:
+                            acc[j, _VALUE] = q[j, s, di[j, _PAIR_A]]
+                            acc[j, _HAS] = 1.0
+                        best = 0.0
+                        if p.peng and traced:
+                            best = q[j, s, 0]
+                            for b in range(1, N_ACTIONS):
+                                if q[j, s, b] > best:
+                                    best = q[j, s, b]
                         (
-                            acc_rate[j], acc_current[j], acc_trace[j], acc_abs[j], acc_weight[j],
-                            range_low[j], range_high[j], slack[j],
+                            acc[j, _RATE], acc[j, _CURRENT], acc[j, _TRACE], acc[j, _ABS],
+                            acc[j, _WEIGHT], acc[j, _LOW], acc[j, _HIGH], acc[j, _SLACK],
                         ) = _receive(
-                            acc_value[j], acc_rate[j], acc_current[j], acc_trace[j],
-                            acc_abs[j], acc_weight[j], range_low[j], range_high[j], slack[j],
-                            share, chosen if sarsa_style else best, 1.0, alpha, gamma,
-                            any_trace[j], peng, here,
+                            acc[j, _VALUE], acc[j, _RATE], acc[j, _CURRENT], acc[j, _TRACE],
+                            acc[j, _ABS], acc[j, _WEIGHT], acc[j, _LOW], acc[j, _HIGH],
+                            acc[j, _SLACK], share, next_value, 1.0, p.alpha, p.gamma, traced,
+                            p.peng, best,
                         )  # fmt: skip
                     # TDLearner.learn
                     error = 0.0
-                    if acc_weight[j] != 0.0:
-                        trace_here = ef[j, s * 3 + a] if any_trace[j] else 0.0
+                    guarded = False
+                    if acc[j, _WEIGHT] != 0.0:
+                        s = di[j, _PAIR_S]
+                        a = di[j, _PAIR_A]
+                        trace_here = ef[j, s * N_ACTIONS + a] if di[j, _ANY] else 0.0
                         current_step, trace_step, guarded = _gain_guard(
-                            acc_rate[j], trace_here, acc_current[j], acc_trace[j]
+                            acc[j, _RATE], trace_here, acc[j, _CURRENT], acc[j, _TRACE]
                         )
-                        low = range_low[j] - slack[j]
-                        high = range_high[j] + slack[j]
+                        low = acc[j, _LOW] - acc[j, _SLACK]
+                        high = acc[j, _HIGH] + acc[j, _SLACK]
                         if trace_step != 0.0:
                             # Q += step · E, kept in range. Outside the span E = 0, and
                             # Q + step·0 = Q (Q never holds -0.0 and the step is finite), which
                             # lies in range already.
-                            values = qf[j, span_low[j] : span_high[j]]
-                            eligible = ef[j, span_low[j] : span_high[j]]
+                            values = qf[j, di[j, _SPAN_LOW] : di[j, _SPAN_HIGH]]
+                            eligible = ef[j, di[j, _SPAN_LOW] : di[j, _SPAN_HIGH]]
                             for i in range(values.shape[0]):
                                 values[i], hit = _in_range(
                                     values[i] + trace_step * eligible[i], low, high
                                 )
                                 guarded |= hit
                         q[j, s, a], hit = _in_range(q[j, s, a] + current_step, low, high)
-                        guard_steps += guarded or hit
-                        error = acc_abs[j] / acc_weight[j]
+                        guarded |= hit
+                        error = acc[j, _ABS] / acc[j, _WEIGHT]
+                    guarded_steps += guarded
                     total += error
                     # feedback(reward) to the learners upstream, nearest first
-                    if max_distance != 0 and j > 0:
-                        if sarsa_style:
-                            next_value = q[j, s, a]
+                    if p.max_distance != 0 and j > 0:
+                        s = di[j, _PAIR_S]
+                        if p.sarsa_style:
+                            next_value = q[j, s, di[j, _PAIR_A]]
                         else:
-                            next_value = _max3(q[j, s, 0], q[j, s, 1], q[j, s, 2])
-                        lowest = 0 if max_distance < 0 else max(0, j - max_distance)
-                        for i in range(j - 1, lowest - 1, -1):
-                            si = pair_s[i]
-                            ai = pair_a[i]
-                            if not acc_has[i]:
-                                acc_value[i] = q[i, si, ai]
-                                acc_has[i] = True
-                            here = 0.0
-                            if peng and any_trace[i]:
-                                here = _max3(q[i, si, 0], q[i, si, 1], q[i, si, 2])
+                            next_value = q[j, s, 0]
+                            for b in range(1, N_ACTIONS):
+                                if q[j, s, b] > next_value:
+                                    next_value = q[j, s, b]
+                        farthest = 0 if p.max_distance < 0 else max(0, j - p.max_distance)
+                        for i in range(j - 1, farthest - 1, -1):
+                            # _deliver, written out: it runs n² times a step.
+                            si = di[i, _PAIR_S]
+                            traced = di[i, _ANY] != 0
+                            if acc[i, _HAS] == 0.0:
+                                acc[i, _VALUE] = q[i, si, di[i, _PAIR_A]]
+                                acc[i, _HAS] = 1.0
+                            best = 0.0
+                            if p.peng and traced:
+                                best = q[i, si, 0]
+                                for b in range(1, N_ACTIONS):
+                                    if q[i, si, b] > best:
+                                        best = q[i, si, b]
                             (
-                                acc_rate[i], acc_current[i], acc_trace[i], acc_abs[i],
-                                acc_weight[i], range_low[i], range_high[i], slack[i],
+                                acc[i, _RATE], acc[i, _CURRENT], acc[i, _TRACE], acc[i, _ABS],
+                                acc[i, _WEIGHT], acc[i, _LOW], acc[i, _HIGH], acc[i, _SLACK],
                             ) = _receive(
-                                acc_value[i], acc_rate[i], acc_current[i], acc_trace[i],
-                                acc_abs[i], acc_weight[i], range_low[i], range_high[i],
-                                slack[i], reward, next_value, weights[j - i], alpha, gamma,
-                                any_trace[i], peng, here,
+                                acc[i, _VALUE], acc[i, _RATE], acc[i, _CURRENT],
+                                acc[i, _TRACE], acc[i, _ABS], acc[i, _WEIGHT], acc[i, _LOW],
+                                acc[i, _HIGH], acc[i, _SLACK], reward, next_value,
+                                weights[j - i], p.alpha, p.gamma, traced, p.peng, best,
                             )  # fmt: skip
-                error_sum += total / n_acting
-
+                error = total / n_acting
+                guarded = guarded_steps
+            error_sum += error
+            guard_steps += guarded
             steps += 1
             final_distance = distance
-            path_length += _distance(previous_x, previous_y, tip_x, tip_y)
-            trail_x[n_pushed % window] = tip_x
-            trail_y[n_pushed % window] = tip_y
+            path_length += point_distance(previous_x, previous_y, tip_x, tip_y)
+            trail_x[n_pushed % p.window] = tip_x
+            trail_y[n_pushed % p.window] = tip_y
             n_pushed += 1
-            if reached or steps >= max_episode_steps:
+            if reached or steps >= p.max_episode_steps:
                 break
 
-        # ------------------------------------------------------------- _finish_episode
-        deadlock = not reached and _is_deadlock(trail_x, trail_y, n_pushed, cell_size)
+        # _finish_episode
+        count = min(n_pushed, p.window)
+        deadlock = not reached and is_deadlock(
+            trail_x, trail_y, n_pushed - count, count, p.cell_size
+        )
         ints, floats = _grow(ints, floats, episode - 1)
         row = episode - 1
         ints[row, _I_STEPS] = steps
@@ -831,25 +943,10 @@ def _run(
         floats[row, _F_ERROR] = mean_error
         floats[row, _F_FINAL] = final_distance
         floats[row, _F_PATH] = path_length
-        floats[row, _F_STRAIGHT] = _distance(start_x, start_y, tip_x, tip_y)
+        floats[row, _F_STRAIGHT] = point_distance(start_x, start_y, tip_x, tip_y)
         floats[row, _F_ROOT] = root_rotation
-        # activation.end_episode: traces cleared, no current pair, the range widened by slack
-        for i in range(n_learners):
-            range_low[i] -= slack[i]
-            range_high[i] += slack[i]
-            slack[i] = 0.0
-        if joint:
-            traces.clear()
-            joint_has_pair = False
-        else:
-            for j in range(n_acting):
-                if any_trace[j]:
-                    ef[j, span_low[j] : span_high[j]] = 0.0
-                    span_low[j] = n_cells
-                    span_high[j] = 0
-                    any_trace[j] = False
-                has_pair[j] = False
-        if use_limit and mean_error < limit:
+        _end_episode(p, ef, di, acc, traces, pair)
+        if p.use_limit and mean_error < p.limit:
             max_episodes = episode  # running = False; the next episode still starts
         episode += 1
     return 0, max_episodes, ints, floats, q, rows
@@ -870,36 +967,42 @@ def _check_seed(seed: Any) -> int:
     return int(seed)
 
 
+def _rule_of(model: MultiJointRobot) -> tuple[bool, int, bool]:
+    """The compiled behaviour of the model's rule (see :data:`_COMPILED_RULES`)."""
+    return _COMPILED_RULES[RULES[model.algorithm_spec.learner_rule(model.joint_rule)]]
+
+
 def _check_supported(params: dict[str, Any], model: MultiJointRobot) -> None:
     if model.policy_name != "epsilon-greedy":
         raise _refuse("policy", model.policy_name, "only 'epsilon-greedy' is compiled")
     encoder = params.get("state_encoder")
-    if encoder is not None and type(encoder) is not LinkOrientation:
-        raise _refuse("state_encoder", encoder, "only the default LinkOrientation is compiled")
+    if encoder is not None and type(encoder) not in _ENCODERS:
+        names = ", ".join(cls.__name__ for cls in _ENCODERS)
+        raise _refuse("state_encoder", encoder, f"only {names} are compiled")
     reward = params.get("reward")
-    if reward is not None and type(reward) is not GrandPrixReward:
-        raise _refuse("reward", reward, "only GrandPrixReward is compiled")
+    if reward is not None and type(reward) not in _REWARDS:
+        names = ", ".join(cls.__name__ for cls in _REWARDS)
+        raise _refuse("reward", reward, f"only {names} are compiled")
     if model.segment_class is not Segment:
         raise _refuse("segment_class", model.segment_class, "only Segment's feedback is compiled")
     if model.learner_class is not None:
         raise _refuse("learner_class", model.learner_class, "only the shipped rules are compiled")
     if params.get("segment_reporters", False):
         raise _refuse("segment_reporters", True, "the engine gives the model's rows only")
-    spec = ALGORITHMS[model.algorithm]
-    if spec.family not in _FAMILIES:
-        raise _refuse("algorithm", model.algorithm, f"its family {spec.family!r} is not compiled")
-    if spec.rule is None and model.joint_rule not in _RULES:
-        raise _refuse("joint_rule", model.joint_rule, f"compiled rules are {sorted(_RULES)}")
-    if spec.rule is not None and spec.rule not in _RULES:
-        raise _refuse("algorithm", model.algorithm, "its rule is not compiled")
-    if spec.family == "joint" and model.n_segments > MAX_JOINT_SEGMENTS:
+    spec = model.algorithm_spec
+    rule = spec.learner_rule(model.joint_rule)
+    if RULES.get(rule) not in _COMPILED_RULES:
+        compiled = sorted(name for name, cls in RULES.items() if cls in _COMPILED_RULES)
+        parameter, value = ("algorithm", model.algorithm) if spec.rule else ("joint_rule", rule)
+        raise _refuse(parameter, value, f"compiled rules are {compiled}")
+    if spec.wiring.joint and model.n_segments > MAX_JOINT_SEGMENTS:
         raise _refuse(
             "n_segments",
             model.n_segments,
             f"the engine packs a joint state for at most {MAX_JOINT_SEGMENTS} segments",
         )
-    if len(ROTATIONS) != 3 or TURN != 72 or model.state_encoder.n_states != TURN:
-        raise _refuse("state_encoder", model.state_encoder, "the engine assumes 72 × 3 tables")
+    if model.state_encoder.n_states != TURN:
+        raise _refuse("state_encoder", model.state_encoder, f"the engine packs {TURN} states")
 
 
 def check_supported(**model_params: Any) -> None:
@@ -911,13 +1014,71 @@ def check_supported(**model_params: Any) -> None:
     _check_supported(model_params, MultiJointRobot(rng=0, **model_params))
 
 
-def _joint_table(rows: Any, n_acting: int) -> JointTable:
+def _joint_table(rows: Any, n_acting: int, n_states: int, per_word: int) -> JointTable:
     words, actions, values = _joint_entries(rows)
     states = np.empty((len(actions), n_acting), np.int64)
     for m in range(n_acting):
-        word, place = divmod(m, _STATES_PER_WORD)
-        states[:, m] = words[:, 1 - word] // 72**place % 72
+        word, place = divmod(m, per_word)
+        states[:, m] = words[:, 1 - word] // n_states**place % n_states
     return JointTable(states, actions, values)
+
+
+def _tables(model: MultiJointRobot) -> Tables:
+    """The tables of a run of ``model``'s parameters."""
+    return Tables(
+        initial_headings=np.array(model.arm.initial_headings, np.int64),
+        # influence_weight(d) = influence_decay ** (d - 1), with Python's float power.
+        weights=np.array(
+            [1.0] + [model.influence_decay ** (d - 1) for d in range(1, model.n_segments)]
+        ),
+        cos_t=np.array(COS),
+        sin_t=np.array(SIN),
+        reward_params=np.array(model.reward_function.parameters, np.float64),
+    )
+
+
+def _params(model: MultiJointRobot) -> Params:
+    """The numbers of a run of ``model``'s parameters."""
+    spec = model.algorithm_spec
+    sarsa_style, trace_mode, peng = _rule_of(model)
+    distance = spec.influence_distance(model.max_influence_distance)
+    n_states = model.state_encoder.n_states
+    reward = model.reward_function
+    return Params(
+        joint=spec.wiring.joint,
+        simultaneous=spec.wiring.simultaneous,
+        split_reward=spec.wiring.split_reward,
+        max_distance=-1 if distance is None else distance,
+        sarsa_style=sarsa_style,
+        trace_mode=trace_mode,
+        peng=peng,
+        replacing=model.traces == "replacing",
+        alpha=model.alpha,
+        gamma=model.gamma,
+        trace_decay=model.trace_decay,
+        epsilon=model.epsilon,
+        n_states=n_states,
+        states_per_word=_states_per_word(n_states),
+        encoder=_ENCODERS[type(model.state_encoder)],
+        reward=_REWARDS[type(reward)],
+        base_x=float(model.base[0]),
+        base_y=float(model.base[1]),
+        segment_length=model.segment_length,
+        cell_size=model.grid.cell_size,
+        turn=TURN,
+        random_target=model.random_target,
+        target_c=0 if model.random_target else model.target[0],
+        target_r=0 if model.random_target else model.target[1],
+        max_episode_steps=model.max_episode_steps,
+        max_episodes=model.max_episodes,
+        use_limit=model.rtd_error_limit is not None,
+        limit=0.0 if model.rtd_error_limit is None else model.rtd_error_limit,
+        # The last deadlock_window tips of an episode; it never has more than
+        # max_episode_steps + 1.
+        window=min(model.deadlock_window, model.max_episode_steps + 1),
+        # SparseTraces drops traces below the learner's trace_cutoff (DenseTraces keeps all).
+        cutoff=model.learners[0].learner.trace_cutoff,
+    )
 
 
 def run_compiled(rng: int, **model_params: Any) -> EngineResult:
@@ -940,74 +1101,23 @@ def run_compiled(rng: int, **model_params: Any) -> EngineResult:
     seed = _check_seed(rng)
     model = MultiJointRobot(rng=seed, **model_params)
     _check_supported(model_params, model)
-    spec = ALGORITHMS[model.algorithm]
-    rule = spec.rule or model.joint_rule
-    joint = spec.family == "joint"
-    if spec.family == "rtd":
-        max_distance = -1 if model.max_influence_distance is None else model.max_influence_distance
-    else:
-        max_distance = 0
-    n = model.n_segments
-    # influence_weight(d) = influence_decay ** (d - 1), with Python's float power.
-    weights = np.array([1.0] + [model.influence_decay ** (d - 1) for d in range(1, n)])
-    start_cell = np.array(model.grid.cell_of(*model.tip), np.int64)
-    fixed_target = np.array((0, 0) if model.random_target else model.target, np.int64)
-    reward = model.reward_function
-    # SparseTraces drops traces below the learner's trace_cutoff (DenseTraces keeps them all).
-    cutoff = model.learners[0].learner.trace_cutoff
-    # The last deadlock_window tips of an episode; it never has more than max_episode_steps + 1.
-    window = min(model.deadlock_window, model.max_episode_steps + 1)
+    p = _params(model)
     generator = np.random.default_rng(seed)
-    status, n_episodes, ints, floats, q, rows = _run(
-        generator,
-        np.array(model._initial_headings, np.int64),
-        joint,
-        spec.family == "local-joint",
-        spec.family == "local-joint",
-        max_distance,
-        _RULES[rule],
-        model.traces == "replacing",
-        model.alpha,
-        model.gamma,
-        model.trace_decay,
-        model.epsilon,
-        weights,
-        model.state_encoder.n_states,
-        np.array(ROTATIONS, np.int64),
-        np.array(_COS),
-        np.array(_SIN),
-        float(model.base[0]),
-        float(model.base[1]),
-        model.segment_length,
-        model.grid.cell_size,
-        STEP_DEGREES,
-        model.random_target,
-        fixed_target,
-        start_cell,
-        reward.grand_prix,
-        reward.scale,
-        model.max_episode_steps,
-        model.max_episodes,
-        model.rtd_error_limit is not None,
-        0.0 if model.rtd_error_limit is None else model.rtd_error_limit,
-        window,
-        cutoff,
-    )
+    status, n_episodes, ints, floats, q, rows = _run(generator, p, *_tables(model))
     if status:
         raise RuntimeError("could not draw a random target away from the start cell")
     ints, floats = ints[:n_episodes], floats[:n_episodes]
-    columns = {
-        "Episode": np.arange(1, n_episodes + 1, dtype=np.int64),
-        "Steps": ints[:, _I_STEPS].copy(),
-        "Success": ints[:, _I_SUCCESS].astype(bool),
-        "Deadlock": ints[:, _I_DEADLOCK].astype(bool),
-        "MeanRTDError": floats[:, _F_ERROR].copy(),
-        "FinalDistance": floats[:, _F_FINAL].copy(),
-        "PathLength": floats[:, _F_PATH].copy(),
-        "StraightDistance": floats[:, _F_STRAIGHT].copy(),
-        "RootRotation": floats[:, _F_ROOT].copy(),
-        "GuardSteps": ints[:, _I_GUARD].copy(),
-    }
-    assert list(columns) == list(EPISODE_COLUMNS)
-    tables: list[Any] = [_joint_table(rows, n - 1)] if joint else [table.copy() for table in q]
+    columns = {"Episode": np.arange(1, n_episodes + 1, dtype=np.int64)}
+    for k, name in enumerate(_INT_COLUMNS):
+        column = ints[:, k]
+        columns[name] = column.astype(bool) if name in ("Success", "Deadlock") else column.copy()
+    for k, name in enumerate(_FLOAT_COLUMNS):
+        columns[name] = floats[:, k].copy()
+    columns = {name: columns[name] for name in EPISODE_COLUMNS}
+    n_acting = model.n_segments - 1
+    tables: list[Any] = (
+        [_joint_table(rows, n_acting, p.n_states, p.states_per_word)]
+        if p.joint
+        else [table.copy() for table in q]
+    )
     return EngineResult(pd.DataFrame(columns), tables, generator.bit_generator.state)

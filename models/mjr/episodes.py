@@ -8,10 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, Any
-
-if TYPE_CHECKING:
-    from models.mjr.model import MultiJointRobot
+from typing import Any
 
 
 @dataclass
@@ -64,8 +61,8 @@ EPISODE_COLUMNS = {
 }
 
 
-def episode_value(model: MultiJointRobot, name: str) -> Any:
-    """Reporter: a figure of the last finished episode."""
+def episode_value(model: Any, name: str) -> Any:
+    """Reporter: a figure of the model's last finished episode (``model.last_episode``)."""
     return getattr(model.last_episode, name)
 
 

@@ -1,0 +1,274 @@
+"""The arm's physics, written once for the Mesa model and the compiled engine.
+
+Plain functions over scalars, lists and arrays: the Mesa model (:mod:`models.mjr.model`) calls
+them as Python, and the engine (:mod:`models.mjr.engine`) compiles the very same functions with
+numba. So the two engines agree by construction, and a new state encoder or reward is one
+function here, a code in :data:`STATE_ENCODERS` or :data:`REWARDS`, and a branch of
+:func:`encode_state` or :func:`step_reward`.
+
+Rules that keep the functions compilable and bit-for-bit equal in both worlds:
+
+* Tables (``cos_t``, ``sin_t``) and buffers come in as arguments: a tuple or list in Python
+  (fast to index), an array in the engine; every value is the same double.
+* No Python-only arithmetic: distances are ``sqrt(dx² + dy²)`` rather than ``math.hypot``, and
+  sums are plain left-to-right loops, never CPython's compensated ``sum()`` — the order of the
+  floating-point operations is part of this module's specification.
+* Angles are whole numbers of 5° steps (:data:`TURN` to a full turn), so rotations are exact
+  integer arithmetic: a full turn returns to the start pose bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+#: 5° steps in a full turn.
+TURN = 72
+#: Degrees per step.
+STEP_DEGREES = 360 / TURN
+#: Rotation of each action, in steps: left (counter-clockwise) 5°, none, right 5°.
+ROTATIONS = (1, 0, -1)
+#: Actions of one segment.
+N_ACTIONS = len(ROTATIONS)
+#: cos and sin of every heading, in 5° steps counter-clockwise from +x.
+COS = tuple(math.cos(math.radians(k * STEP_DEGREES)) for k in range(TURN))
+SIN = tuple(math.sin(math.radians(k * STEP_DEGREES)) for k in range(TURN))
+
+#: State encoder name → code of :func:`encode_state`.
+STATE_ENCODERS = {"link-orientation": 0}
+#: Reward name → code of :func:`step_reward`.
+REWARDS = {"grand-prix": 0}
+LINK_ORIENTATION = STATE_ENCODERS["link-orientation"]
+GRAND_PRIX = REWARDS["grand-prix"]
+
+
+# ------------------------------------------------------------------------------- geometry
+def point_distance(x0: float, y0: float, x1: float, y1: float) -> float:
+    """Euclidean distance between two points.
+
+    The square root of the sum of squares rather than ``math.hypot``: CPython's hypot is an
+    algorithm of its own, while this formula is rounded the same way in every IEEE
+    implementation, so a compiled engine reproduces it bit for bit.
+    """
+    dx = x1 - x0
+    dy = y1 - y0
+    return math.sqrt(dx * dx + dy * dy)
+
+
+def forward_kinematics(
+    headings: Any,
+    base_x: float,
+    base_y: float,
+    segment_length: float,
+    cos_t: Any,
+    sin_t: Any,
+    xs: Any,
+    ys: Any,
+) -> tuple[float, float]:
+    """Joint positions of a chain of equal links, written into ``xs`` and ``ys``.
+
+    Args:
+        headings: Absolute heading of each link, in 5° steps counter-clockwise from +x.
+        base_x: Where link 0 starts (x).
+        base_y: Where link 0 starts (y).
+        segment_length: Length of every link.
+        cos_t: :data:`COS` (or the same values as an array).
+        sin_t: :data:`SIN`.
+        xs: ``len(headings) + 1`` slots: the start of each link, then the tip (x).
+        ys: The same for y.
+
+    Returns:
+        The tip.
+    """
+    x = base_x
+    y = base_y
+    xs[0] = x
+    ys[0] = y
+    for k in range(len(headings)):
+        x += segment_length * cos_t[headings[k]]
+        y += segment_length * sin_t[headings[k]]
+        xs[k + 1] = x
+        ys[k + 1] = y
+    return x, y
+
+
+def rotate(headings: Any, index: int, steps: int, turn: int) -> None:
+    """Segment ``index`` turns every following link by ``steps`` (in place), modulo ``turn``."""
+    if steps == 0:
+        return
+    for k in range(index + 1, len(headings)):
+        heading = headings[k] + steps
+        # A division only when the heading leaves [0, turn): the compiled step is a few adds.
+        if heading < 0 or heading >= turn:
+            heading %= turn
+        headings[k] = heading
+
+
+def rotate_all(headings: Any, turns: Any, turn: int) -> None:
+    """Every acting segment ``j`` turns the links after it by ``turns[j]`` (in place).
+
+    The same pose as :func:`rotate` for each segment in turn, in one pass: link ``k`` turns by
+    the sum of ``turns[:k]``.
+    """
+    offset = 0
+    for k in range(1, len(headings)):
+        offset += turns[k - 1]
+        if offset < 0 or offset >= turn:
+            offset %= turn
+        heading = headings[k] + offset
+        if heading >= turn:
+            heading -= turn
+        headings[k] = heading
+
+
+def cell_of(x: float, y: float, cell_size: float) -> tuple[int, int]:
+    """The (column, row) grid cell containing point (x, y)."""
+    return math.floor(x / cell_size), math.floor(y / cell_size)
+
+
+def cell_distance_range(
+    column: int, row: int, cell_size: float, px: float, py: float
+) -> tuple[float, float]:
+    """Nearest and farthest distance from point (px, py) to any point of a cell."""
+    x0 = column * cell_size
+    y0 = row * cell_size
+    x1 = x0 + cell_size
+    y1 = y0 + cell_size
+    near = point_distance(0.0, 0.0, max(x0 - px, 0.0, px - x1), max(y0 - py, 0.0, py - y1))
+    far = point_distance(0.0, 0.0, max(abs(px - x0), abs(px - x1)), max(abs(py - y0), abs(py - y1)))
+    return near, far
+
+
+def pose_reaches(
+    column: int,
+    row: int,
+    initial_headings: Any,
+    base_x: float,
+    base_y: float,
+    segment_length: float,
+    cell_size: float,
+    cos_t: Any,
+    sin_t: Any,
+    turn: int,
+    xs: Any,
+    ys: Any,
+) -> bool:
+    """Whether some pose of an arm with one or two joints puts the tip in the cell.
+
+    One or two joints reach only a circle or a lattice of points, so every pose is tried;
+    more joints cover the disc of their reach far more finely than a cell (see
+    :meth:`models.mjr.world.Arm.reachable`). ``initial_headings`` is a scratch copy of the
+    initial pose; it is overwritten.
+    """
+    degrees_of_freedom = len(initial_headings) - 1
+    headings = initial_headings
+    root = headings[0]
+    for first in range(turn):
+        for second in range(turn if degrees_of_freedom == 2 else 1):
+            headings[1] = (root + first) % turn
+            if degrees_of_freedom == 2:
+                headings[2] = (headings[1] + second) % turn
+            x, y = forward_kinematics(
+                headings, base_x, base_y, segment_length, cos_t, sin_t, xs, ys
+            )
+            c, r = cell_of(x, y, cell_size)
+            if c == column and r == row:
+                return True
+    return False
+
+
+def draw_target(
+    rng: Any,
+    initial_headings: Any,
+    base_x: float,
+    base_y: float,
+    segment_length: float,
+    cell_size: float,
+    cos_t: Any,
+    sin_t: Any,
+    turn: int,
+    xs: Any,
+    ys: Any,
+) -> tuple[bool, int, int]:
+    """A random reachable cell: the tip's cell in a random pose, not the start cell.
+
+    Each try draws ``len(initial_headings) − 1`` turns in one ``rng.integers`` call; at most
+    1000 tries.
+
+    Returns:
+        ``(ok, column, row)``; ``ok`` is false if every try landed in the start cell.
+    """
+    x, y = forward_kinematics(
+        initial_headings, base_x, base_y, segment_length, cos_t, sin_t, xs, ys
+    )
+    start_c, start_r = cell_of(x, y, cell_size)
+    headings = initial_headings.copy()
+    for _ in range(1000):
+        turns = rng.integers(0, turn, size=len(headings) - 1)
+        for m in range(len(headings) - 1):
+            headings[m + 1] = (headings[m] + turns[m]) % turn
+        x, y = forward_kinematics(headings, base_x, base_y, segment_length, cos_t, sin_t, xs, ys)
+        c, r = cell_of(x, y, cell_size)
+        if c != start_c or r != start_r:
+            return True, c, r
+    return False, -1, -1
+
+
+# --------------------------------------------------------------------- states and rewards
+def link_orientation(headings: Any, index: int) -> int:
+    """A segment's state: the absolute heading of the link it rotates (the next one)."""
+    return headings[index + 1]
+
+
+def encode_state(code: int, headings: Any, index: int) -> int:
+    """The state of the segment at chain position ``index`` by encoder ``code``."""
+    if code == LINK_ORIENTATION:
+        return link_orientation(headings, index)
+    return -1
+
+
+def grand_prix_reward(
+    previous_distance: float, distance: float, reached: bool, grand_prix: float, scale: float
+) -> float:
+    """The decrease in tip-to-target distance × ``scale``, plus ``grand_prix`` on reaching."""
+    reward = scale * (previous_distance - distance)
+    if reached:
+        return reward + grand_prix
+    return reward
+
+
+def step_reward(
+    code: int,
+    parameters: Any,
+    previous_distance: float,
+    distance: float,
+    reached: bool,
+) -> float:
+    """The reward of a step by reward ``code`` with its ``parameters`` (a float sequence)."""
+    if code == GRAND_PRIX:
+        return grand_prix_reward(previous_distance, distance, reached, parameters[0], parameters[1])
+    return math.nan
+
+
+# ----------------------------------------------------------------------------- episodes
+def is_deadlock(xs: Any, ys: Any, first: int, count: int, cell_size: float) -> bool:
+    """Whether the tip stayed within one cell size of its mean over ``count`` points.
+
+    The points are ``(xs[i], ys[i])`` for ``i = first, first + 1, …`` taken modulo
+    ``len(xs)`` (a ring buffer; a plain list with ``first = 0`` works too). The mean is a plain
+    left-to-right sum divided by ``count``, and the spread the largest distance to it.
+    """
+    window = len(xs)
+    sum_x = 0.0
+    sum_y = 0.0
+    for i in range(first, first + count):
+        sum_x += xs[i % window]
+        sum_y += ys[i % window]
+    mean_x = sum_x / count
+    mean_y = sum_y / count
+    spread = 0.0
+    for i in range(first, first + count):
+        d = point_distance(xs[i % window], ys[i % window], mean_x, mean_y)
+        if d > spread:
+            spread = d
+    return spread < cell_size

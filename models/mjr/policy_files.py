@@ -1,0 +1,115 @@
+"""Saving and loading the arm's learners: :class:`PolicyFiles`, a mixin of the model.
+
+The file format (atomic ``.npz`` writes, versioning, damage checks) is
+:mod:`mesa_rtd.persistence`; this module adds what belongs to the arm: the metadata it records
+about the model, the parameters that must match on loading, and rebuilding a model from a file.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from mesa_rtd.persistence import PolicyFileError, read_document, restore_learners, save_learners
+
+#: Saved parameters that must equal the model's for its learners to load.
+MATCHING = ("n_segments", "algorithm", "joint_rule", "traces", "state_encoder", "reward")
+
+
+class PolicyFiles:
+    """Policy files of :class:`~models.mjr.model.MultiJointRobot` (mixed into it)."""
+
+    def policy_metadata(self) -> dict[str, Any]:
+        """What a policy file records about this arm, checked when it is loaded again."""
+        graph = self.activation.graph
+        index = {node: i for i, node in enumerate(graph.nodes)}
+        return {
+            "model": f"{type(self).__module__}.{type(self).__qualname__}",
+            "parameters": {
+                "n_segments": self.n_segments,
+                "algorithm": self.algorithm,
+                "alpha": self.alpha,
+                "gamma": self.gamma,
+                "trace_decay": self.trace_decay,
+                "influence_decay": self.influence_decay,
+                "epsilon": self.epsilon,
+                "target": None if self.random_target else list(self.target),
+                "random_target": self.random_target,
+                "grid_size": self.grid_size,
+                "segment_length": self.segment_length,
+                "max_episode_steps": self.max_episode_steps,
+                "max_influence_distance": self.max_influence_distance,
+                "joint_rule": self.joint_rule,
+                "traces": self.traces,
+                "policy": self.policy_name,
+                "temperature": self.temperature,
+            },
+            "state_encoder": repr(self.state_encoder),
+            "reward": repr(self.reward_function),
+            "graph": {
+                "nodes": [repr(node) for node in graph.nodes],
+                "edges": [[index[a], index[b]] for a in graph.nodes for b in graph.successors(a)],
+            },
+            "episodes_trained": self.episode.episode - 1,
+        }
+
+    def save_policy(self, path: str | os.PathLike) -> Path:
+        """Save the learners (values, traces, parameters, influence graph) to a ``.npz`` file.
+
+        The write is atomic: a crash mid-save leaves an older file intact.
+        """
+        return save_learners(
+            path, [agent.learner for agent in self.learners], self.policy_metadata()
+        )
+
+    def load_policy(self, path: str | os.PathLike) -> dict[str, Any]:
+        """Load saved learners into this arm.
+
+        The current episode starts over from the initial pose, so the restored traces, which
+        belong to the saved arm's pose, are cleared.
+
+        Raises:
+            PolicyFileError: If the file is unreadable, of another format version, or saved from
+                an arm with another n_segments, algorithm, joint rule, trace kind, state
+                encoder or reward.
+        """
+        document, arrays = read_document(path)
+        metadata = document["metadata"]
+        saved = metadata.get("parameters")
+        if not isinstance(saved, dict):
+            raise PolicyFileError(f"policy file {path} is damaged: it lists no parameters")
+        mine = self.policy_metadata()
+        theirs = {
+            **saved,
+            "state_encoder": metadata.get("state_encoder"),
+            "reward": metadata.get("reward"),
+        }
+        ours = {
+            **mine["parameters"],
+            "state_encoder": mine["state_encoder"],
+            "reward": mine["reward"],
+        }
+        differ = [k for k in MATCHING if theirs.get(k) != ours[k]]
+        if differ:
+            saved_text = ", ".join(f"{k}={theirs.get(k)!r}" for k in differ)
+            ours_text = ", ".join(f"{k}={ours[k]!r}" for k in differ)
+            raise PolicyFileError(
+                f"policy file {path} is for {saved_text}; this model has {ours_text}"
+            )
+        restore_learners(document, arrays, [agent.learner for agent in self.learners], path)
+        self.restart_episode()
+        return metadata
+
+    @classmethod
+    def from_policy(cls, path: str | os.PathLike, **overrides: Any) -> Any:
+        """A new arm with the saved parameters (``overrides`` win) and the saved learners."""
+        document, _ = read_document(path)
+        parameters = dict(document["metadata"].get("parameters", {}))
+        if parameters.pop("random_target", False):
+            parameters["target"] = "random"
+        elif parameters.get("target") is not None:
+            parameters["target"] = tuple(parameters["target"])
+        model = cls(**{**parameters, **overrides})
+        model.load_policy(path)
+        return model
