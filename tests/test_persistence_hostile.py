@@ -284,11 +284,6 @@ def test_unknown_keys_are_ignored(tmp_path, dense_file):
     assert np.array_equal(learner.values.array, dense_learner().values.array)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="models/mjr/model.py from_policy passes the saved parameters to the constructor "
-    "unchecked (TypeError); fix reported to the lead",
-)
 @pytest.mark.parametrize(
     "change",
     [
@@ -307,6 +302,13 @@ def test_from_policy_with_damaged_parameters(tmp_path, change):
     members["document"] = document_bytes(document)
     with pytest.raises(PolicyFileError):
         MultiJointRobot.from_policy(write_zip(path, members))
+
+
+def test_from_policy_still_blames_a_bad_override_on_the_caller(tmp_path):
+    path = MultiJointRobot(n_segments=3, rng=0, max_episodes=1).save_policy(tmp_path / "a.npz")
+    with pytest.raises(ValueError, match="alpha") as info:
+        MultiJointRobot.from_policy(path, alpha=7)
+    assert not isinstance(info.value, PolicyFileError)
 
 
 @pytest.mark.parametrize(

@@ -105,11 +105,29 @@ class PolicyFiles:
     def from_policy(cls, path: str | os.PathLike, **overrides: Any) -> Any:
         """A new arm with the saved parameters (``overrides`` win) and the saved learners."""
         document, _ = read_document(path)
-        parameters = dict(document["metadata"].get("parameters", {}))
-        if parameters.pop("random_target", False):
-            parameters["target"] = "random"
-        elif parameters.get("target") is not None:
-            parameters["target"] = tuple(parameters["target"])
-        model = cls(**{**parameters, **overrides})
+        saved = document["metadata"].get("parameters", {})
+        if not isinstance(saved, dict):
+            raise PolicyFileError(f"policy file {path} is damaged: it lists no parameters")
+        parameters = dict(saved)
+        try:
+            if parameters.pop("random_target", False):
+                parameters["target"] = "random"
+            elif parameters.get("target") is not None:
+                parameters["target"] = tuple(parameters["target"])
+        except TypeError:
+            raise PolicyFileError(
+                f"policy file {path} is damaged: its target is not a cell"
+            ) from None
+        try:
+            model = cls(**{**parameters, **overrides})
+        except (TypeError, ValueError) as error:
+            # Whose fault: the file's parameters alone, or the caller's overrides?
+            try:
+                cls(**parameters)
+            except (TypeError, ValueError):
+                raise PolicyFileError(
+                    f"policy file {path} is damaged: its parameters make no arm ({error})"
+                ) from None
+            raise
         model.load_policy(path)
         return model
