@@ -1,4 +1,8 @@
-"""Intervals that contain their estimates, swept parameters with None, figures of easy sweeps."""
+"""Per-run measures, summary tables with intervals, and the verdicts on the paper's claims.
+
+Intervals contain their estimates, swept parameters with None stay apart, and each claim's
+verdict follows the numbers by hand. The figures are tested in ``test_figures.py``.
+"""
 
 import math
 
@@ -7,7 +11,6 @@ import pandas as pd
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from matplotlib.collections import LineCollection
 
 from batch import analysis, figures
 
@@ -100,22 +103,17 @@ def test_t_interval_contains_its_mean(values, a, b):
         assert low <= mean <= high
 
 
-def test_intervals_in_the_claims_and_the_table_contain_their_estimates():
-    runs = pd.DataFrame([_run("rtd-q", 5, seed, converged=True) for seed in range(10)])
-    table = analysis.summary(runs)
-    assert table["converged"].tolist() == ["1.00 [0.72, 1.00]"]
-    assert table["success rate"].tolist() == ["1.00 [1.00, 1.00]"]
-    assert "share 0.000 [0.000, 0.278]" in analysis.claim_deadlock_share(runs).evidence
-
-
-def _run(algorithm, n, seed, *, converged, **extra):
+def run_row(algorithm, n, *, converged, seed=0, convergence_episode=None, **extra):
+    """One row of ``analysis.per_run``'s table; ``extra`` sets or adds columns."""
+    if convergence_episode is None:
+        convergence_episode = 1 if converged else 31
     return {
         "algorithm": algorithm,
         "n_segments": n,
         "seed": seed,
         "success_rate": 1.0,
         "final_steps": 12.0,
-        "convergence_episode": 1 if converged else 31,
+        "convergence_episode": convergence_episode,
         "converged": converged,
         "deadlocked": False,
         "deadlock_rate": 0.0,
@@ -128,10 +126,18 @@ def _run(algorithm, n, seed, *, converged, **extra):
     }
 
 
+def test_intervals_in_the_claims_and_the_table_contain_their_estimates():
+    runs = pd.DataFrame([run_row("rtd-q", 5, seed=seed, converged=True) for seed in range(10)])
+    table = analysis.summary(runs)
+    assert table["converged"].tolist() == ["1.00 [0.72, 1.00]"]
+    assert table["success rate"].tolist() == ["1.00 [1.00, 1.00]"]
+    assert "share 0.000 [0.000, 0.278]" in analysis.claim_deadlock_share(runs).evidence
+
+
 @pytest.mark.parametrize("none", [None, np.nan], ids=["None", "NaN (from Parquet)"])
 def test_a_parameter_swept_over_none_is_not_pooled(none):
     rows = [
-        _run("rtd-q", 3, seed, converged=True, max_influence_distance=value)
+        run_row("rtd-q", 3, seed=seed, converged=True, max_influence_distance=value)
         for value in (none, 1)
         for seed in range(2)
     ]
@@ -150,8 +156,8 @@ def test_a_parameter_swept_over_none_is_not_pooled(none):
     )
 
 
-def test_guard_steps_are_totalled_only_when_recorded():
-    frame = _episodes(seeds=2, algorithms=("rtd-q",))
+def test_guard_steps_are_totalled_only_when_recorded(easy_episodes):
+    frame = easy_episodes(seeds=2, algorithms=("rtd-q",))
     assert "guard steps (total)" not in analysis.summary(analysis.per_run(frame)).columns
     frame["GuardSteps"] = 3
     runs = analysis.per_run(frame)
@@ -160,64 +166,107 @@ def test_guard_steps_are_totalled_only_when_recorded():
     assert analysis.summary(runs)["guard steps (total)"].tolist() == [180, 180]
 
 
-def _episodes(seeds=10, algorithms=("rtd-q", "rtd-sarsa-lambda", "jal"), episodes=30):
-    """A sweep's rows in which every run succeeds in every episode, in a straight line."""
-    rows = []
-    run = 0
-    for algorithm in algorithms:
-        for n in (3, 4):
-            for seed in range(seeds):
-                for episode in range(1, episodes + 1):
-                    rows.append(
-                        {
-                            "run": run,
-                            "algorithm": algorithm,
-                            "n_segments": n,
-                            "seed": seed,
-                            "Episode": episode,
-                            "Steps": 5,
-                            "Success": True,
-                            "Deadlock": False,
-                            "MeanRTDError": 0.5 / episode,
-                            "FinalDistance": 0.0,
-                            # straight to the target, up to rounding on either side of 1
-                            "PathLength": 0.3 * 3 if seed % 2 else 0.9,
-                            "StraightDistance": 0.9,
-                            "RootRotation": 10.0,
-                        }
-                    )
-                run += 1
-    return pd.DataFrame(rows)
+def test_convergence_episode_by_hand():
+    success = np.array([0, 0, 1, 1, 1, 1, 1], dtype=bool)
+    steps = np.array([1000, 1000, 90, 80, 70, 60, 50])
+    # windows of 3: [0,0,1] no; [0,1,1] no; [1,1,1] with mean steps 80 <= 100 → from episode 3
+    assert analysis.convergence_episode(success, steps, 1000, window=3) == 3
+    # a 10% step limit of 70 steps: windows start at 3 (mean 80), 4 (70) → episode 4
+    assert analysis.convergence_episode(success, steps, 700, window=3) == 4
+    assert analysis.convergence_episode(success, steps, 100, window=3) is None
+    assert analysis.convergence_episode(success[:2], steps[:2], 1000, window=3) is None
 
 
-def test_figures_of_a_sweep_in_which_every_run_converged():
-    frame = _episodes()
-    runs = analysis.per_run(frame)
-    assert runs["converged"].all() and not runs["deadlocked"].any()
-    assert (runs["straightness"] < 1).any()  # a rounding error below the measure's range
-    variants = figures.with_variants(runs, runs)
-    # each raised "'yerr' must not contain negative values"
-    drawn = [
-        figures.success_and_convergence(variants),
-        figures.deadlock_rate(variants),
-        figures.behaviour(variants),
-        figures.rtd_error_per_episode(frame),
+def test_intervals_by_hand():
+    # Wilson 95% for 5 of 10: centre (0.5 + z²/20)/(1 + z²/10) = 0.5, half-width ≈ 0.2765
+    share, low, high = analysis.wilson(5, 10)
+    assert share == 0.5
+    assert low == pytest.approx(0.2366, abs=1e-4)
+    assert high == pytest.approx(0.7634, abs=1e-4)
+    # t interval of [1, 2, 3]: mean 2, sd 1, t(0.975, 2) = 4.3027 → ± 2.4841
+    mean, low, high = analysis.mean_ci([1.0, 2.0, 3.0])
+    assert (mean, low, high) == pytest.approx((2.0, -0.4841, 4.4841), abs=1e-4)
+    assert analysis.mean_ci([1.0, 2.0, 3.0], 0.0, 4.0)[1:] == pytest.approx((0.0, 4.0))
+
+
+def test_claim_a_verdicts_follow_the_numbers():
+    fast = [run_row("rtd-q", 5, converged=True, convergence_episode=10 + i) for i in range(6)]
+    slow = [run_row("jal", 5, converged=False, convergence_episode=201) for _ in range(6)]
+    claim = analysis.claim_faster_than_jal(pd.DataFrame(fast + slow))
+    assert claim.verdict == "reproduced"
+    assert "- rtd-q: 0.500 [0.500, 0.500] → 0.250 [0.250, 0.250] (falls)" in claim.evidence
+    same = [run_row("rtd-q", 5, converged=False, convergence_episode=201) for _ in range(6)]
+    assert analysis.claim_faster_than_jal(pd.DataFrame(same + slow)).verdict == "not reproduced"
+    assert analysis.claim_faster_than_jal(pd.DataFrame(fast)).verdict == "not tested"
+
+
+def test_claim_c_needs_both_small_and_large_arms():
+    small = [run_row("rtd-q", 5, converged=True, convergence_episode=10) for _ in range(20)]
+    large = [
+        run_row("rtd-q", 11, converged=i < 5, convergence_episode=201, deadlocked=False)
+        for i in range(20)
     ]
-    bars = [
-        segment
-        for figure in drawn
-        for ax in figure.axes
-        for collection in ax.collections
-        if isinstance(collection, LineCollection)
-        for segment in collection.get_segments()
+    assert analysis.claim_convergence_drops(pd.DataFrame(small + large)).verdict == "reproduced"
+    assert analysis.claim_convergence_drops(pd.DataFrame(small)).verdict == "not tested"
+    even = [run_row("rtd-q", 11, converged=True, convergence_episode=10) for _ in range(20)]
+    assert analysis.claim_convergence_drops(pd.DataFrame(small + even)).verdict == "not reproduced"
+
+
+@pytest.mark.parametrize(
+    ("deadlocked", "runs", "verdict"),
+    [
+        (5, 100, "reproduced"),  # 5% [2.2%, 11.2%]
+        (0, 800, "not reproduced"),  # none, and 5% is excluded
+        (50, 100, "not reproduced"),  # far more than 5%
+        (1, 400, "partly"),  # deadlocks happen, clearly rarer than 5%
+        (0, 10, "inconclusive"),  # none, but too few runs to exclude 5%
+    ],
+)
+def test_claim_b_verdicts(deadlocked, runs, verdict):
+    rows = [
+        run_row(
+            "rtd-q", 5, converged=i >= deadlocked, convergence_episode=10, deadlocked=i < deadlocked
+        )
+        for i in range(runs)
     ]
-    # 2 arm sizes × (3 algorithms × 5 panels + the 2 RTD variants × 2 behaviour panels)
-    assert len(bars) == 2 * (3 * 5 + 2 * 2)
-    for (_, low), (_, high) in bars:  # each error bar goes from its low end up to its high end
-        assert low <= high
-    assert set(figures.make_figures(frame, runs)) == {
-        "fig8_rtd_error",
-        "success_convergence",
-        "deadlock",
-        "behaviour",
-    }
+    assert analysis.claim_deadlock_share(pd.DataFrame(rows)).verdict == verdict
+
+
+def test_claim_d_compares_root_rotation_per_step():
+    def runs(algorithm, straightness, per_step, per_episode):
+        return [
+            run_row(algorithm, 5, converged=True, convergence_episode=10,
+                    straightness=straightness + i / 100,
+                    root_rotation_per_step=per_step + i / 100, root_rotation=per_episode)
+            for i in range(8)
+        ]  # fmt: skip
+
+    q = runs("rtd-q", 1.2, 1.0, 900.0)
+    lam = runs("rtd-sarsa-lambda", 3.0, 2.0, 100.0)
+    # the λ variant turns its root less per episode (it is faster) but more per step
+    assert analysis.claim_lambda_behaviour(pd.DataFrame(q + lam)).verdict == "reproduced"
+    swapped = [{**row, "algorithm": "rtd-q"} for row in lam] + [
+        {**row, "algorithm": "rtd-sarsa-lambda"} for row in q
+    ]
+    assert analysis.claim_lambda_behaviour(pd.DataFrame(swapped)).verdict == "not reproduced"
+
+
+def test_swept_parameters_are_grouped_apart_and_keep_claims_out():
+    rows = [
+        run_row(
+            "rtd-q",
+            5,
+            converged=True,
+            convergence_episode=10,
+            alpha=a,
+            seed=s,
+            success_rate=1.0,
+            final_steps=20.0,
+        )
+        for a in (0.05, 0.1)
+        for s in range(3)
+    ]
+    runs = pd.DataFrame(rows)
+    table = analysis.summary(runs)
+    assert table[["alpha", "runs"]].values.tolist() == [[0.05, 3], [0.1, 3]]
+    assert {claim.verdict for claim in analysis.claims(runs)} == {"not tested"}

@@ -6,15 +6,14 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from batch.store import SweepFolder
 from batch.sweep import Sweep
+from tests.helpers import REPO_ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 GRID = [
     "--algorithms", "rtd-q", "rtd-sarsa-lambda",
     "--segments", "3", "4",
@@ -37,7 +36,7 @@ def stored(out):
 def test_sigkill_then_resume_equals_an_uninterrupted_sweep(tmp_path):
     out = tmp_path / "killed"
     process = subprocess.Popen(
-        cli("sweep", *GRID, "--out", str(out)), cwd=ROOT, start_new_session=True
+        cli("sweep", *GRID, "--out", str(out)), cwd=REPO_ROOT, start_new_session=True
     )
     deadline = time.monotonic() + 120
     while (out / "runs").is_dir() is False or stored(out) < 3:
@@ -51,14 +50,14 @@ def test_sigkill_then_resume_equals_an_uninterrupted_sweep(tmp_path):
     assert not (out / "results.parquet").exists()
 
     resumed = subprocess.run(
-        cli("sweep", "--resume", "--out", str(out), "--quiet"), cwd=ROOT, capture_output=True
+        cli("sweep", "--resume", "--out", str(out), "--quiet"), cwd=REPO_ROOT, capture_output=True
     )
     assert resumed.returncode == 0, resumed.stderr.decode()
     meta = json.loads((out / "sweep.json").read_text())
     assert meta["runs_in_last_session"] == RUNS - done  # only the missing runs ran
 
     fresh = subprocess.run(
-        cli("sweep", *GRID, "--out", str(tmp_path / "fresh")), cwd=ROOT, capture_output=True
+        cli("sweep", *GRID, "--out", str(tmp_path / "fresh")), cwd=REPO_ROOT, capture_output=True
     )
     assert fresh.returncode == 0, fresh.stderr.decode()
     a = pd.read_parquet(out / "results.parquet")

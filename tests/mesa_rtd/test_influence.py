@@ -3,6 +3,8 @@
 import re
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mesa_rtd import InfluenceGraph, influence_weight
 
@@ -189,3 +191,9 @@ def test_influence_weight_is_decay_to_the_d_minus_1(distance, decay):
     for _ in range(distance - 1):
         product *= decay
     assert influence_weight(distance, decay) == pytest.approx(product, rel=1e-12)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(1, 30), st.floats(0, 1))
+def test_influence_weight_is_decay_to_the_distance_minus_one(distance, decay):
+    assert influence_weight(distance, decay) == decay ** (distance - 1)

@@ -1,4 +1,8 @@
-"""Saved policies: exact round trips, clear errors for bad files, atomic saves."""
+"""Saved policies: exact round trips, clear errors for bad files, atomic saves.
+
+Real files come from a trained arm; the arm's own API (``from_policy``, a mismatched arm) is
+tested in ``tests/models/mjr/test_policy_files.py``.
+"""
 
 import json
 import zipfile
@@ -9,6 +13,7 @@ import pytest
 from mesa_rtd import DenseQTable, Feedback, SarsaLambda, SparseQTable, WatkinsQLambda, persistence
 from mesa_rtd.persistence import PolicyFileError, load_learners, save_learners
 from models.mjr import MultiJointRobot
+from tests.helpers import run_arm
 
 
 def drive(learner, rng, steps, n_states, n_actions, joint=False):
@@ -49,37 +54,9 @@ def test_learner_round_trip_continues_bit_for_bit(tmp_path, joint):
         assert np.array_equal(copy.values.array, original.values.array)
 
 
-def trained(algorithm="rtd-sarsa-lambda", n_segments=4, episodes=20):
-    arm = MultiJointRobot(n_segments=n_segments, algorithm=algorithm, rng=0, max_episodes=episodes)
-    arm.run_model()
-    return arm
-
-
-@pytest.mark.parametrize("algorithm", ["rtd-watkins-q-lambda", "jal", "local-joint"])
-def test_arm_round_trip_and_greedy_evaluation(tmp_path, algorithm):
-    arm = trained(algorithm)
-    path = arm.save_policy(tmp_path / "arm.npz")
-    again = MultiJointRobot.from_policy(path, max_episodes=5)
-    assert again.algorithm == algorithm and again.n_segments == 4
-    for a, b in zip(arm.learners, again.learners, strict=True):
-        if isinstance(a.learner.values, DenseQTable):
-            assert np.array_equal(a.learner.values.array, b.learner.values.array)
-        else:
-            assert sorted(a.learner.values.items()) == sorted(b.learner.values.items())
-    again.set_greedy(True)
-    again.run_model()
-    assert len(again.datacollector.get_model_vars_dataframe()) == 5
-
-
-def test_mismatched_arm_is_refused_and_left_untouched(tmp_path):
-    path = trained().save_policy(tmp_path / "arm.npz")
-    other = MultiJointRobot(n_segments=5, algorithm="rtd-sarsa-lambda", rng=0)
-    before = other.learners[0].learner.values.array.copy()
-    with pytest.raises(PolicyFileError, match=r"n_segments=4.*n_segments=5"):
-        other.load_policy(path)
-    with pytest.raises(PolicyFileError, match="algorithm='rtd-sarsa-lambda'"):
-        MultiJointRobot(n_segments=4, algorithm="rtd-q").load_policy(path)
-    assert np.array_equal(other.learners[0].learner.values.array, before)
+def trained(algorithm="rtd-sarsa-lambda"):
+    """A 4-segment arm trained for 20 episodes: the source of real policy files."""
+    return run_arm(n_segments=4, algorithm=algorithm, rng=0, max_episodes=20)
 
 
 def test_learners_of_another_rule_or_shape_are_refused_before_any_change(tmp_path):

@@ -304,13 +304,6 @@ def test_from_policy_with_damaged_parameters(tmp_path, change):
         MultiJointRobot.from_policy(write_zip(path, members))
 
 
-def test_from_policy_still_blames_a_bad_override_on_the_caller(tmp_path):
-    path = MultiJointRobot(n_segments=3, rng=0, max_episodes=1).save_policy(tmp_path / "a.npz")
-    with pytest.raises(ValueError, match="alpha") as info:
-        MultiJointRobot.from_policy(path, alpha=7)
-    assert not isinstance(info.value, PolicyFileError)
-
-
 @pytest.mark.parametrize(
     ("replace", "match"),
     [

@@ -9,6 +9,8 @@ import itertools
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mesa_rtd import (
     RULES,
@@ -24,14 +26,11 @@ from mesa_rtd import (
     WatkinsQLambda,
     make_learner,
 )
+from tests.helpers import q_table
 
 Q_STYLE = {"q", "watkins-q-lambda", "peng-q-lambda"}  # bootstrap from the best next value
 SARSA_STYLE = {"sarsa", "sarsa-lambda"}  # bootstrap from the chosen next value
 TABLES = ["dense", "sparse"]
-
-
-def table(kind, n_states=2, n_actions=2):
-    return DenseQTable(n_states, n_actions) if kind == "dense" else SparseQTable(n_actions)
 
 
 def test_registry_holds_the_five_rules():
@@ -154,7 +153,7 @@ def test_learn_twice_applies_once():
 
 @pytest.mark.parametrize("kind", TABLES)
 def test_one_step_rules_keep_no_traces(kind):
-    values = table(kind)
+    values = q_table(kind, 2, 2)
     for rule in ("q", "sarsa"):
         learner = make_learner(rule, values, alpha=0.5, trace_decay=0.9)
         for state, action in [(0, 0), (1, 0), (0, 1)]:
@@ -178,7 +177,7 @@ def test_current_feedback_reports_the_current_pair():
 
 def sarsa_lambda_three_steps(kind, traces):
     """SARSA(λ), α = 0.5, γ = 0.5, λ = 0.5 (γλ = 0.25); pairs P=(0,0), (1,0), P again."""
-    values = table(kind)
+    values = q_table(kind, 2, 2)
     learner = SarsaLambda(values, alpha=0.5, gamma=0.5, trace_decay=0.5, traces=traces)
     seen = []
     # Step 1: P. No earlier pairs. δ₁ = 1 + 0.5·0 − Q(P)=0 = 1;  Q(P) = 0 + 0.5·1 = 0.5
@@ -230,7 +229,7 @@ def test_replacing_traces_over_three_steps(kind):
 @pytest.mark.parametrize("kind", TABLES)
 @pytest.mark.parametrize("traces", ["accumulating", "replacing"])
 def test_consecutive_revisit(kind, traces):
-    values = table(kind)
+    values = q_table(kind, 2, 2)
     learner = SarsaLambda(values, alpha=0.5, gamma=0.5, trace_decay=0.5, traces=traces)
     learner.start(0, 0)
     learner.receive(Feedback(1.0, 0.0, 0.0))
@@ -252,7 +251,7 @@ def watkins_two_steps(kind):
 
     After them Q(0,0) = 0.75, Q(1,0) = 1.0, and e(0,0) = 0.25 before step 2's mark.
     """
-    values = table(kind)
+    values = q_table(kind, 2, 2)
     learner = WatkinsQLambda(values, alpha=0.5, gamma=0.5, trace_decay=0.5)
     learner.start(0, 0, True)
     learner.receive(Feedback(1.0, 0.0, 0.0))  # δ = 1 (best value 0 here)
@@ -316,7 +315,7 @@ def test_watkins_cut_also_drops_the_just_finished_pair():
 
 
 def peng_setup(kind, rule):
-    values = table(kind)
+    values = q_table(kind, 2, 2)
     values.add(1, 0, 0.5)
     values.add(1, 1, 2.0)
     learner = rule(values, alpha=0.5, gamma=0.5, trace_decay=0.5)
@@ -359,7 +358,7 @@ def test_watkins_earlier_pairs_learn_from_the_same_error(kind):
 
 @pytest.mark.parametrize("kind", TABLES)
 def test_peng_revisited_current_pair_gets_both_errors(kind):
-    values = table(kind)
+    values = q_table(kind, 2, 2)
     values.add(0, 1, 2.0)
     learner = PengQLambda(values, alpha=0.5, gamma=0.5, trace_decay=0.5)
     learner.start(0, 0)
@@ -377,7 +376,7 @@ def test_peng_revisited_current_pair_gets_both_errors(kind):
 def test_trace_weighted_by_influence(kind):
     # Two messages (weights 1 and 0.5) move the earlier pairs by the same Σ w·α·δ as the
     # current one.
-    values = table(kind)
+    values = q_table(kind, 2, 2)
     learner = SarsaLambda(values, alpha=0.5, gamma=0.5, trace_decay=0.5)
     learner.start(0, 0)
     learner.start(1, 0)  # e(0,0) = 0.25, no learning at step 1
@@ -391,7 +390,7 @@ def test_trace_weighted_by_influence(kind):
 
 @pytest.mark.parametrize("kind", TABLES)
 def test_end_episode_forgets_traces_and_pair(kind):
-    values = table(kind)
+    values = q_table(kind, 2, 2)
     learner = SarsaLambda(values, alpha=0.5, gamma=0.5, trace_decay=0.5)
     learner.start(0, 0)
     learner.start(1, 0)
@@ -732,7 +731,9 @@ def test_accumulating_and_replacing_differ_on_a_revisit_with_another_pair_betwee
     """
     seen = {}
     for traces in ("accumulating", "replacing"):
-        learner = SarsaLambda(table(kind), alpha=0.5, gamma=0.5, trace_decay=0.5, traces=traces)
+        learner = SarsaLambda(
+            q_table(kind, 2, 2), alpha=0.5, gamma=0.5, trace_decay=0.5, traces=traces
+        )
         for state, action in ((0, 0), (1, 0), (0, 0), (1, 1)):
             learner.start(state, action)
             learner.receive(Feedback(0.0, 0.0, 0.0))
@@ -743,3 +744,24 @@ def test_accumulating_and_replacing_differ_on_a_revisit_with_another_pair_betwee
     assert seen["accumulating"] == {(0, 0): 0.265625, (1, 0): 0.0625}
     # Replacing: A's old trace is dropped at its revisit; its new visit is 1, faded: 0.25.
     assert seen["replacing"] == {(0, 0): 0.25, (1, 0): 0.0625}
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.sampled_from([("sarsa-lambda", "sarsa"), ("watkins-q-lambda", "q"), ("peng-q-lambda", "q")]),
+    st.integers(0, 2**32 - 1),
+    st.sampled_from(["accumulating", "replacing"]),
+)
+def test_lambda_zero_is_the_one_step_rule(pair, seed, traces):
+    tables = []
+    for name in pair:
+        rng = np.random.default_rng(seed)
+        values = DenseQTable(4, 3)
+        learner = RULES[name](values, alpha=0.3, gamma=0.9, trace_decay=0.0, traces=traces)
+        for _ in range(50):
+            learner.start(int(rng.integers(4)), int(rng.integers(3)), bool(rng.random() < 0.7))
+            for _ in range(int(rng.integers(1, 4))):
+                learner.receive(Feedback(*rng.normal(size=3).tolist()), float(rng.random()))
+            learner.learn()
+        tables.append(values.array)
+    assert np.array_equal(tables[0], tables[1])

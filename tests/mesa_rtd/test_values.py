@@ -9,14 +9,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mesa_rtd import DenseQTable, SparseQTable
+from tests.helpers import q_table
 
 TABLES = ["dense", "sparse"]
-
-
-def make_table(kind, n_states, n_actions, initial_value=0.0):
-    if kind == "dense":
-        return DenseQTable(n_states, n_actions, initial_value)
-    return SparseQTable(n_actions, initial_value)
 
 
 def brute_force_greedy(row, rng):
@@ -35,7 +30,7 @@ def rng_state(rng):
 
 @pytest.mark.parametrize("kind", TABLES)
 def test_unwritten_pairs_read_as_initial_value(kind):
-    table = make_table(kind, 3, 4, initial_value=0.25)
+    table = q_table(kind, 3, 4, initial_value=0.25)
     assert table.get(2, 3) == 0.25
     assert table.best(1) == 0.25
     assert table.mean(0) == 0.25
@@ -45,7 +40,7 @@ def test_unwritten_pairs_read_as_initial_value(kind):
 
 @pytest.mark.parametrize("kind", TABLES)
 def test_add_accumulates_on_one_pair_only(kind):
-    table = make_table(kind, 3, 4)
+    table = q_table(kind, 3, 4)
     table.add(1, 2, 0.5)
     table.add(1, 2, 0.25)
     table.add(0, 3, -1.0)
@@ -62,7 +57,7 @@ def test_add_accumulates_on_one_pair_only(kind):
 
 @pytest.mark.parametrize("kind", TABLES)
 def test_add_starts_from_a_nonzero_initial_value(kind):
-    table = make_table(kind, 2, 3, initial_value=-0.5)
+    table = q_table(kind, 2, 3, initial_value=-0.5)
     table.add(1, 0, 2.0)
     assert table.get(1, 0) == 1.5
     assert table.row(1).tolist() == [1.5, -0.5, -0.5]
@@ -70,7 +65,7 @@ def test_add_starts_from_a_nonzero_initial_value(kind):
 
 @pytest.mark.parametrize("kind", TABLES)
 def test_best_and_mean(kind):
-    table = make_table(kind, 2, 4)
+    table = q_table(kind, 2, 4)
     table.add(0, 1, 3.0)
     table.add(0, 2, -1.0)
     # Row 0 is [0, 3, -1, 0]: best 3, mean (0 + 3 - 1 + 0) / 4 = 0.5.
@@ -83,7 +78,7 @@ def test_best_and_mean(kind):
 
 @pytest.mark.parametrize("kind", TABLES)
 def test_best_when_every_written_value_is_below_the_initial_value(kind):
-    table = make_table(kind, 2, 3, initial_value=1.0)
+    table = q_table(kind, 2, 3, initial_value=1.0)
     table.add(0, 0, -2.0)
     table.add(0, 2, -0.5)
     # Row 0 is [-1, 1, 0.5]: the unwritten action 1 is the best.
@@ -94,7 +89,7 @@ def test_best_when_every_written_value_is_below_the_initial_value(kind):
 
 @pytest.mark.parametrize("kind", TABLES)
 def test_best_when_every_action_is_written_below_the_initial_value(kind):
-    table = make_table(kind, 1, 2, initial_value=1.0)
+    table = q_table(kind, 1, 2, initial_value=1.0)
     table.add(0, 0, -2.0)
     table.add(0, 1, -1.5)
     # Row is [-1, -0.5]: no unwritten action remains to offer the initial value.
@@ -104,7 +99,7 @@ def test_best_when_every_action_is_written_below_the_initial_value(kind):
 
 @pytest.mark.parametrize("kind", TABLES)
 def test_is_greedy(kind):
-    table = make_table(kind, 1, 4)
+    table = q_table(kind, 1, 4)
     table.add(0, 1, 2.0)
     table.add(0, 3, 2.0)
     table.add(0, 2, -1.0)
@@ -114,7 +109,7 @@ def test_is_greedy(kind):
 
 @pytest.mark.parametrize("kind", TABLES)
 def test_row_is_a_copy(kind):
-    table = make_table(kind, 2, 3)
+    table = q_table(kind, 2, 3)
     table.add(1, 1, 1.0)
     row = table.row(1)
     row[:] = 9.0
@@ -156,7 +151,7 @@ def test_non_integer_sizes_are_a_type_error():
 
 @pytest.mark.parametrize("kind", TABLES)
 def test_unique_maximum_draws_nothing_from_the_rng(kind):
-    table = make_table(kind, 1, 5)
+    table = q_table(kind, 1, 5)
     table.add(0, 3, 1.0)
     rng = np.random.default_rng(7)
     before = rng_state(rng)
@@ -166,7 +161,7 @@ def test_unique_maximum_draws_nothing_from_the_rng(kind):
 
 @pytest.mark.parametrize("kind", TABLES)
 def test_single_action_table_draws_nothing(kind):
-    table = make_table(kind, 1, 1)
+    table = q_table(kind, 1, 1)
     rng = np.random.default_rng(7)
     before = rng_state(rng)
     assert table.greedy_action(0, rng) == 0
@@ -175,7 +170,7 @@ def test_single_action_table_draws_nothing(kind):
 
 @pytest.mark.parametrize("kind", TABLES)
 def test_ties_draw_once_with_integers_of_the_number_of_ties(kind):
-    table = make_table(kind, 1, 5)
+    table = q_table(kind, 1, 5)
     table.add(0, 1, 2.0)
     table.add(0, 4, 2.0)
     table.add(0, 2, 1.0)
@@ -198,7 +193,7 @@ def test_ties_draw_once_with_integers_of_the_number_of_ties(kind):
     ],
 )
 def test_tie_breaking_is_uniform(kind, writes, ties):
-    table = make_table(kind, 1, 4)
+    table = q_table(kind, 1, 4)
     for action, value in writes.items():
         table.add(0, action, value)
     rng = np.random.default_rng(2024)

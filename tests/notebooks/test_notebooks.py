@@ -4,13 +4,13 @@ The shipped sizes take about a minute per notebook on two cores (01: ~50 s, 02: 
 suite runs them as they are: a reader who opens a notebook runs exactly these cells.
 """
 
-from pathlib import Path
-
 import nbformat
 import pytest
 from nbclient import NotebookClient
 
-NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
+from tests.helpers import REPO_ROOT
+
+NOTEBOOKS = REPO_ROOT / "notebooks"
 SMALL = {
     "01_reproduce.ipynb": "\n".join(
         [

@@ -1,14 +1,13 @@
-"""Helpers for end-to-end browser tests: a Solara server and a headless Chromium page.
+"""Fixtures of the arm's browser test (``test_browser.py``): a Solara server, a Chromium page.
 
-Not a test module. ``tests/test_browser.py`` imports it (``tests/`` is on ``sys.path``
-under pytest's default import mode).
-
-* :func:`solara_server` starts ``solara run APP --production`` from the repository root
-  with the running interpreter's ``solara``, waits (bounded) until the page is served
-  and stops the whole process group at the end.
-* :func:`chromium_page` launches Debian's headless Chromium through Playwright (no
-  browser download: ``executable_path`` points at the Debian binary) and records console
-  errors, page errors, failed requests and every request that leaves 127.0.0.1.
+* ``chromium``: the path of a headless Chromium with a usable Playwright, else the test skips
+  (or, under CI=true, fails) before Playwright is imported.
+* ``serve_app``: :func:`solara_server`, a context manager that runs ``solara run APP
+  --production`` from the repository root with the running interpreter's ``solara``, waits
+  (bounded) until the page is served and stops the whole process group at the end.
+* ``open_page``: :func:`chromium_page` on that Chromium, a context manager that launches it
+  through Playwright (no browser download: ``executable_path`` points at the Debian binary) and
+  records console errors, page errors, failed requests and every request that leaves 127.0.0.1.
 
 Nothing here reaches the network. The server is told not to check PyPI for a newer
 solara, not to send telemetry, and its CDN proxy points at a closed loopback port, so an
@@ -28,19 +27,21 @@ import tempfile
 import time
 import urllib.error
 import urllib.request
-from collections.abc import Iterator
-from contextlib import closing, contextmanager, suppress
+from collections.abc import Callable, Iterator
+from contextlib import AbstractContextManager, closing, contextmanager, suppress
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING
 from urllib.parse import urlsplit
 
 import pytest
 
+from tests.helpers import REPO_ROOT
+
 if TYPE_CHECKING:
     from playwright.sync_api import ConsoleMessage, Page, Request, Response, WebSocket
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
 LOOPBACK = "127.0.0.1"
 
 # Debian's packages: chromium-headless-shell (smaller, meant for this) or chromium.
@@ -363,3 +364,21 @@ def chromium_page(
             yield page, log
         finally:
             context.close()
+
+
+@pytest.fixture
+def chromium() -> str:
+    """Chromium's path; skips (or, under CI=true, fails) before Playwright is imported."""
+    return require_chromium()
+
+
+@pytest.fixture
+def serve_app() -> Callable[..., AbstractContextManager[SolaraServer]]:
+    """:func:`solara_server`: ``with serve_app(APP, env=...) as server`` serves ``server.url``."""
+    return solara_server
+
+
+@pytest.fixture
+def open_page(chromium: str) -> Callable[..., AbstractContextManager[tuple[Page, BrowserLog]]]:
+    """:func:`chromium_page` on the found Chromium: ``with open_page() as (page, log)``."""
+    return partial(chromium_page, chromium)

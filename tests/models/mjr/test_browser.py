@@ -15,7 +15,6 @@ import subprocess
 import time
 
 import pytest
-from browser import chromium_page, require_chromium, solara_server
 
 APP = os.environ.get("BROWSER_TEST_APP", "models/mjr/app.py")
 STEPS = 3
@@ -88,11 +87,11 @@ def _eventually(condition, timeout_ms: float = STEP_TIMEOUT_MS) -> bool:
 
 
 @pytest.mark.browser
-def test_solaraviz_step_redraws_the_arm(tmp_path):
-    exe = require_chromium()  # skips (or, under CI=true, fails) before importing playwright
+def test_solaraviz_step_redraws_the_arm(tmp_path, serve_app, open_page):
+    # open_page needs the chromium fixture, which skips (or fails) before Playwright is imported
     from playwright.sync_api import expect
 
-    with solara_server(APP) as server, chromium_page(exe) as (page, log):
+    with serve_app(APP) as server, open_page() as (page, log):
 
         def fail(what: str, hint: bool = False) -> None:
             page.screenshot(path=tmp_path / "page-at-failure.png", full_page=True)
@@ -156,17 +155,16 @@ PROGRESS_TEXT = re.compile(r"^Training: [\d,]+ of 10,000 episodes done\.$")
 
 @pytest.mark.browser
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
-def test_server_ends_on_a_signal_while_the_page_trains(tmp_path, sig):
+def test_server_ends_on_a_signal_while_the_page_trains(tmp_path, sig, serve_app, open_page):
     """The server ends within seconds of SIGTERM (or Ctrl-C) while the page trains.
 
     Training used to run on the server's event loop, which then never got to its shutdown;
     under SIGINT a training thread that is not a daemon would be waited for at exit.
     """
-    exe = require_chromium()
     from playwright.sync_api import expect
 
     env = {"MESA_RTD_POLICY_DIR": str(tmp_path / "policies")}
-    with solara_server(APP, env=env) as server, chromium_page(exe) as (page, log):
+    with serve_app(APP, env=env) as server, open_page() as (page, log):
 
         def fail(what: str) -> None:
             page.screenshot(path=tmp_path / "page-at-failure.png", full_page=True)

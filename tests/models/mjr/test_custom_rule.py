@@ -5,6 +5,7 @@ import pytest
 
 from mesa_rtd import DenseQTable, Feedback, SarsaLambda
 from models.mjr import MultiJointRobot, Segment
+from tests.helpers import run_arm
 
 
 class HystereticSarsaLambda(SarsaLambda):
@@ -55,8 +56,7 @@ def test_hysteretic_step_sizes_by_hand():
 
 
 def run(**kwargs):
-    arm = MultiJointRobot(n_segments=4, rng=0, max_episodes=300, **kwargs)
-    arm.run_model()
+    arm = run_arm(n_segments=4, rng=0, max_episodes=300, **kwargs)
     return arm, arm.datacollector.get_model_vars_dataframe()
 
 

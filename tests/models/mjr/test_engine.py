@@ -23,19 +23,14 @@ from models.mjr.engine import (
     run_compiled,
 )
 from models.mjr.world import GrandPrixReward, LinkOrientation, point_distance
+from tests.helpers import run_arm
 
 RULES = ["q", "sarsa", "sarsa-lambda", "watkins-q-lambda", "peng-q-lambda"]
 
 
-def run_model(seed, **params):
-    arm = MultiJointRobot(rng=seed, **params)
-    arm.run_model()
-    return arm
-
-
 def assert_equal_runs(seed, **params) -> tuple[EngineResult, MultiJointRobot]:
     result = run_compiled(seed, **params)
-    arm = run_model(seed, **params)
+    arm = run_arm(rng=seed, **params)
     expected = arm.datacollector.get_model_vars_dataframe()
     pd.testing.assert_frame_equal(result.episodes, expected, check_exact=True)
     assert list(result.episodes.columns) == list(expected.columns)

@@ -3,13 +3,13 @@
 import pytest
 
 from models.mjr import MultiJointRobot
+from tests.helpers import run_arm
 
 
 def last_episodes(algorithm, n_segments, episodes, seed, last=50, **kwargs):
-    arm = MultiJointRobot(
+    arm = run_arm(
         n_segments=n_segments, algorithm=algorithm, rng=seed, max_episodes=episodes, **kwargs
     )
-    arm.run_model()
     frame = arm.datacollector.get_model_vars_dataframe()
     assert len(frame) == episodes
     return frame.tail(last)
