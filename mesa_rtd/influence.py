@@ -29,10 +29,14 @@ def check_influence_decay(influence_decay: float) -> float:
 
 
 def check_max_distance(max_distance: int | None, name: str = "max_distance") -> int | None:
-    """Validate an influence-distance limit: ``None`` (no limit) or an integer ≥ 0."""
+    """Validate an influence-distance limit: ``None`` (no limit) or an integer ≥ 0.
+
+    Bounded by 2^63 − 1, the largest a compiled kernel's integer holds (``None`` already means
+    no limit).
+    """
     if max_distance is None:
         return None
-    return check_int(name, max_distance, low=0)
+    return check_int(name, max_distance, low=0, high=2**63 - 1)
 
 
 class InfluenceGraph:

@@ -49,6 +49,15 @@ from models.mjr.world import (
 
 #: Most segments a JAL arm may have: its 3^(n − 1) composite actions must fit in an int64.
 MAX_JOINT_SEGMENTS = 40
+#: Most segments any arm may have: building the influence graph's distances is O(n²)
+#: (0.7 s at 1,000 segments), and the paper's arms have at most 12.
+MAX_SEGMENTS = 1000
+#: Most target cells per side.
+MAX_GRID_SIZE = 1_000_000
+#: Longest deadlock window (the engine keeps that many tips).
+MAX_DEADLOCK_WINDOW = 1_000_000
+#: Largest count a compiled engine holds.
+MAX_INT64 = 2**63 - 1
 
 __all__ = [
     "DEFAULT_TARGET_BEARING",
@@ -138,7 +147,7 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
         learner_class: type[TDLearner] | None = None,
     ) -> None:
         # Every argument is checked before anything is built.
-        self.n_segments = check_int("n_segments", n_segments, low=2)
+        self.n_segments = check_int("n_segments", n_segments, low=2, high=MAX_SEGMENTS)
         self.algorithm = check_choice("algorithm", algorithm, ALGORITHMS)
         self.algorithm_spec = spec = ALGORITHMS[self.algorithm]
         if spec.wiring.joint and self.n_segments > MAX_JOINT_SEGMENTS:
@@ -153,13 +162,16 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
         self.trace_decay = check_real("trace_decay", trace_decay, **unit)
         self.influence_decay = check_influence_decay(influence_decay)
         self.epsilon = check_real("epsilon", epsilon, **unit)
-        self.grid_size = check_int("grid_size", grid_size, low=2)
+        self.grid_size = check_int("grid_size", grid_size, low=2, high=MAX_GRID_SIZE)
         # Bounded so that the world's coordinates stay far from overflow.
         self.segment_length = check_real(
             "segment_length", segment_length, low=0.0, high=1e6, low_open=True
         )
-        self.max_episode_steps = check_int("max_episode_steps", max_episode_steps, low=1)
-        self.max_episodes = check_int("max_episodes", max_episodes, low=1)
+        # Counts a compiled engine keeps in 64-bit integers.
+        self.max_episode_steps = check_int(
+            "max_episode_steps", max_episode_steps, low=1, high=MAX_INT64
+        )
+        self.max_episodes = check_int("max_episodes", max_episodes, low=1, high=MAX_INT64)
         self.rtd_error_limit = (
             None
             if rtd_error_limit is None
@@ -172,7 +184,12 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
         self.traces = check_choice("traces", traces, TRACE_KINDS)
         self.policy_name = check_choice("policy", policy, POLICIES)
         self.temperature = check_real("temperature", temperature, low=0.0, low_open=True)
-        self.deadlock_window = check_int("deadlock_window", deadlock_window, low=1)
+        # The engine keeps the last deadlock_window tips in arrays.
+        self.deadlock_window = check_int(
+            "deadlock_window", deadlock_window, low=1, high=MAX_DEADLOCK_WINDOW
+        )
+        if not isinstance(segment_reporters, bool):
+            raise TypeError(f"segment_reporters must be True or False, got {segment_reporters!r}")
         if not (isinstance(segment_class, type) and issubclass(segment_class, Segment)):
             raise TypeError(f"segment_class must be a subclass of Segment, got {segment_class!r}")
         if learner_class is not None and not (

@@ -110,7 +110,10 @@ class PolicyFiles:
             raise PolicyFileError(f"policy file {path} is damaged: it lists no parameters")
         parameters = dict(saved)
         try:
-            if parameters.pop("random_target", False):
+            random_target = parameters.pop("random_target", False)
+            if not isinstance(random_target, bool):
+                raise TypeError
+            if random_target:
                 parameters["target"] = "random"
             elif parameters.get("target") is not None:
                 parameters["target"] = tuple(parameters["target"])
@@ -118,6 +121,8 @@ class PolicyFiles:
             raise PolicyFileError(
                 f"policy file {path} is damaged: its target is not a cell"
             ) from None
+        if "rng" in parameters:
+            raise PolicyFileError(f"policy file {path} is damaged: it names a seed (rng)")
         try:
             model = cls(**{**parameters, **overrides})
         except (TypeError, ValueError) as error:

@@ -290,8 +290,11 @@ def test_unknown_keys_are_ignored(tmp_path, dense_file):
         lambda p: p.update(unknown_key=1),
         lambda p: p.update(target=5, random_target=False),
         lambda p: p.update(alpha="fast"),
+        lambda p: p.update(random_target=[1]),
+        lambda p: p.update(rng=3),
+        lambda p: p.update(n_segments=10**6),
     ],
-    ids=["unknown-key", "target-not-a-list", "bad-value"],
+    ids=["unknown-key", "target-not-a-list", "bad-value", "random-target-list", "seed", "huge"],
 )
 def test_from_policy_with_damaged_parameters(tmp_path, change):
     arm = MultiJointRobot(n_segments=3, rng=0, max_episodes=1)

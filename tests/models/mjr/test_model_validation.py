@@ -76,3 +76,24 @@ def test_jal_refuses_more_segments_than_its_generator_can_draw_actions_for():
     with pytest.raises(ValueError, match=r"n_segments=41.*at most|n_segments=41.*up to"):
         MultiJointRobot(n_segments=41, algorithm="jal", rng=0)
     MultiJointRobot(n_segments=41, algorithm="rtd-q", rng=0)  # only JAL has the joint table
+
+
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [
+        ("n_segments", 1001),
+        ("grid_size", 10**6 + 1),
+        ("max_episode_steps", 2**63),
+        ("max_episodes", 99999999999999999999),
+        ("deadlock_window", 10**6 + 1),
+        ("max_influence_distance", 2**63),
+    ],
+)
+def test_sizes_beyond_what_the_engines_hold_are_refused_by_name(name, value):
+    with pytest.raises(ValueError, match=name):
+        MultiJointRobot(**{name: value})
+
+
+def test_segment_reporters_must_be_a_bool():
+    with pytest.raises(TypeError, match="segment_reporters"):
+        MultiJointRobot(segment_reporters="yes")
