@@ -12,12 +12,27 @@ and scales to the sweep's seeds.
 
 Usage: python benchmarks/engine_speed.py [--segments 4 8 12] [--algorithm rtd-sarsa-lambda]
        [--episodes 300] [--seeds 5] [--sweep] [--processes 2]
+       python benchmarks/engine_speed.py --tree base=/tmp/base --tree new=. [--repeats 5]
+
+With ``--tree`` (twice or more) the engine alone is timed: each measurement runs in a fresh
+interpreter that imports ``mesa_rtd`` and ``models`` from that source tree (as
+benchmarks/segment_steps.py does for the Mesa model), the trees taking turns (A, B, A, B, …) so
+that both see the same machine load. A measurement is the ``--seeds`` runs of one row, after one
+warm-up run that compiles or loads the numba cache (not timed): their segment-steps over their
+CPU time, each run timed ``--best-of`` times and the least kept (see :func:`measure_engine`).
+The table has the median of ``--repeats`` measurements per tree and the ratio of the last
+tree's to the first's; the runs' rows must be equal in every tree. The Mesa model's side of
+such a comparison is ``benchmarks/segment_steps.py --tree``.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
 import statistics
+import subprocess
+import sys
 import time
 import tomllib
 from concurrent.futures import ProcessPoolExecutor
@@ -30,11 +45,109 @@ from models.mjr.engine import run_compiled
 
 PAPER = Path(__file__).resolve().parent.parent / "batch" / "paper.toml"
 
+#: Runs one measurement: argv[1] (the tree) goes first on sys.path, ahead of the editable
+#: install's finder; measure_engine() comes from this file (argv[2]), not from the tree under
+#: test, whose benchmark may differ. Prints the result and where the packages were imported from.
+_CHILD = """
+import importlib.util, json, sys
+sys.path.insert(0, sys.argv[1])
+import mesa_rtd, models.mjr
+spec = importlib.util.spec_from_file_location("engine_speed", sys.argv[2])
+bench = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(bench)
+n, algorithm, episodes, seeds, best_of = sys.argv[3:8]
+rate, digest = bench.measure_engine(int(n), algorithm, int(episodes), int(seeds), int(best_of))
+print(json.dumps({"rate": rate, "digest": digest,
+                  "modules": [mesa_rtd.__file__, models.mjr.__file__]}))
+"""
+
 
 def time_engine(seed: int, **params) -> tuple[float, pd.DataFrame]:
     start = time.perf_counter()
     result = run_compiled(seed, **params)
     return time.perf_counter() - start, result.episodes
+
+
+def measure_engine(
+    n_segments: int, algorithm: str, episodes: int, seeds: int, best_of: int
+) -> tuple[float, str]:
+    """Engine segment-steps per CPU second over seeds ``0 … seeds − 1``; a digest of their rows.
+
+    One untimed run of the same parameters first compiles the kernels or loads them from the
+    numba cache. Each seed's run is then timed ``best_of`` times in this thread's CPU time and
+    the least kept: on a shared machine the wall time mostly measures the other processes.
+    """
+    params = {"n_segments": n_segments, "algorithm": algorithm, "max_episodes": episodes}
+    run_compiled(0, **{**params, "max_episodes": 1, "max_episode_steps": 1})
+    elapsed, segment_steps = 0.0, 0
+    digest = hashlib.sha256()
+    for seed in range(seeds):
+        times = []
+        for _ in range(best_of):
+            start = time.thread_time()
+            rows = run_compiled(seed, **params).episodes
+            times.append(time.thread_time() - start)
+        elapsed += min(times)
+        segment_steps += int(rows.Steps.sum()) * n_segments
+        digest.update(pd.util.hash_pandas_object(rows, index=True).to_numpy().tobytes())
+    return segment_steps / elapsed, digest.hexdigest()
+
+
+def measure_in(
+    tree: Path, n_segments: int, algorithm: str, episodes: int, seeds: int, best_of: int
+) -> tuple[float, str]:
+    """:func:`measure_engine` in a fresh interpreter importing the library from ``tree``."""
+    numbers = (n_segments, algorithm, episodes, seeds, best_of)
+    args = [str(tree), __file__, *map(str, numbers)]
+    output = subprocess.run(
+        [sys.executable, "-c", _CHILD, *args], check=True, capture_output=True, text=True
+    ).stdout
+    result = json.loads(output.strip().splitlines()[-1])
+    for module in map(Path, result["modules"]):
+        if not module.resolve().is_relative_to(tree.resolve()):
+            raise RuntimeError(f"tree {tree}: {module.parent.name} was imported from {module}")
+    return result["rate"], result["digest"]
+
+
+def _parse_tree(text: str) -> tuple[str, Path]:
+    name, sep, path = text.partition("=")
+    if not sep or not name or not Path(path, "mesa_rtd").is_dir():
+        raise argparse.ArgumentTypeError(
+            f"--tree must be NAME=PATH with PATH a source tree holding mesa_rtd/, got {text!r}"
+        )
+    return name, Path(path)
+
+
+def trees(args: argparse.Namespace) -> None:
+    """The engine's rate in each ``--tree``, measurements alternating between the trees."""
+    names = [name for name, _ in args.tree]
+    for _name, tree in args.tree:  # compile (or load) every tree's cache before timing
+        measure_in(tree, args.segments[0], args.algorithm[0], 1, 1, 1)
+    print(
+        f"engine segment-steps per CPU second ({args.seeds} seeds × {args.episodes} episodes a "
+        f"measurement, each run best of {args.best_of}), median of {args.repeats} interleaved "
+        "measurements (min–max)"
+    )
+    print(f"{'algorithm':<22} {'n':>3} " + " ".join(f"{n:>30}" for n in names) + "   ratio")
+    for algorithm in args.algorithm:
+        for n in args.segments:
+            rates: dict[str, list[float]] = {name: [] for name in names}
+            digests = set()
+            for _ in range(args.repeats):
+                for name, tree in args.tree:
+                    rate, digest = measure_in(
+                        tree, n, algorithm, args.episodes, args.seeds, args.best_of
+                    )
+                    rates[name].append(rate)
+                    digests.add(digest)
+            if len(digests) != 1:
+                raise RuntimeError(f"{algorithm} n_segments={n}: the trees' rows differ")
+            medians = [statistics.median(rates[name]) for name in names]
+            cells = " ".join(
+                f"{m:>12,.0f} ({min(rates[name]):,.0f}–{max(rates[name]):,.0f})".rjust(30)
+                for m, name in zip(medians, names, strict=True)
+            )
+            print(f"{algorithm:<22} {n:>3} {cells}   {medians[-1] / medians[0]:.2f}×", flush=True)
 
 
 def time_model(seed: int, **params) -> tuple[float, pd.DataFrame]:
@@ -128,7 +241,21 @@ def main() -> None:
     parser.add_argument("--sweep", action="store_true", help="estimate the paper's sweep")
     parser.add_argument("--sweep-seeds", type=int, default=1)
     parser.add_argument("--processes", type=int, default=2)
+    parser.add_argument(
+        "--tree", type=_parse_tree, action="append", default=[], metavar="NAME=PATH"
+    )
+    parser.add_argument("--repeats", type=int, default=5, help="measurements per tree (--tree)")
+    parser.add_argument("--best-of", type=int, default=3, help="timings of each run (--tree)")
     args = parser.parse_args()
+    if any(n < 2 for n in args.segments):
+        parser.error("--segments: each must be an integer >= 2")
+    if min(args.episodes, args.seeds, args.repeats, args.best_of) < 1:
+        parser.error("--episodes, --seeds, --repeats and --best-of must be >= 1")
+    if args.tree:
+        if args.sweep:
+            parser.error("--sweep times the installed tree only; leave it out with --tree")
+        trees(args)
+        return
     side_by_side(args)
     if args.sweep:
         sweep(args)

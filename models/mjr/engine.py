@@ -556,81 +556,12 @@ def _joint_entries(rows):
 
 
 # ------------------------------------------------------------------------------ the kernels
-# The pieces of a run, inlined into _run. The dense learners' act and feed-back steps are
-# written in _run's step loop itself: numba increfs and decrefs every array handed to an
-# inlined function whose body branches and loops, once per call, and for those two (called
-# every step, with five to seven arrays) that made the engine half as slow again (measured
-# with perf: NRT atomics 12× as many as without). The joint learner's kernels work on typed
-# dicts, which cost their calls anyway; the others run once per episode.
-@njit(cache=True, inline="always")
-def _act_joint(rng, p, rows, traces, pair, acc, headings, turns):
-    """``JointAgent.act()``: one ε-greedy composite action, each member's share performed."""
-    n_acting = headings.shape[0] - 1
-    n_joint = N_ACTIONS**n_acting
-    key = _joint_key(p, headings)
-    if rng.random() < p.epsilon:
-        a = rng.integers(0, n_joint)
-        greedy = _sparse_get(rows, key, a) == _sparse_best(rows, key, n_joint)
-    else:
-        a = _sparse_greedy(rng, rows, key, n_joint)
-        greedy = True
-    discount = _trace_discount(p.trace_mode, p.gamma, p.trace_decay, greedy)
-    previous = (pair[0], pair[1], pair[2])
-    _start_joint(key, a, discount, previous, pair[3] != 0, p.replacing, p.cutoff, traces)
-    pair[0], pair[1], pair[2], pair[3] = key[0], key[1], a, 1
-    for field in range(_HAS, _WEIGHT + 1):  # _reset_step
-        acc[0, field] = 0.0
-    composite = a
-    for m in range(n_acting):
-        turns[m] = ROTATIONS[composite % N_ACTIONS]
-        composite //= N_ACTIONS
-    rotate_all(headings, turns, p.turn)
-
-
-@njit(cache=True, inline="always")
-def _feed_back_joint(p, rows, traces, pair, acc, headings, reward, reached):
-    """``activation.feed_back`` of the joint learner: (its error, guarded steps)."""
-    n_joint = N_ACTIONS ** (headings.shape[0] - 1)
-    key = (pair[0], pair[1])
-    action = pair[2]
-    next_value = 0.0
-    if not reached:
-        after = _joint_key(p, headings)
-        next_value = _sparse_best(rows, after, n_joint)
-        if p.sarsa_style:
-            mean = _sparse_mean(rows, after, n_joint)
-            next_value = (1.0 - p.epsilon) * next_value + p.epsilon * mean
-    has_traces = len(traces) > 0
-    best = _sparse_best(rows, key, n_joint) if p.peng and has_traces else 0.0
-    if acc[0, _HAS] == 0.0:
-        acc[0, _VALUE] = _sparse_get(rows, key, action)
-        acc[0, _HAS] = 1.0
-    (
-        acc[0, _RATE], acc[0, _CURRENT], acc[0, _TRACE], acc[0, _ABS], acc[0, _WEIGHT],
-        acc[0, _LOW], acc[0, _HIGH], acc[0, _SLACK],
-    ) = _receive(
-        acc[0, _VALUE], acc[0, _RATE], acc[0, _CURRENT], acc[0, _TRACE], acc[0, _ABS],
-        acc[0, _WEIGHT], acc[0, _LOW], acc[0, _HIGH], acc[0, _SLACK], reward, next_value, 1.0,
-        p.alpha, p.gamma, has_traces, p.peng, best,
-    )  # fmt: skip
-    # TDLearner.learn
-    if acc[0, _WEIGHT] == 0.0:
-        return 0.0, 0
-    trace_here = traces.get((key[0], key[1], action), 0.0)
-    current_step, trace_step, guarded = _gain_guard(
-        acc[0, _RATE], trace_here, acc[0, _CURRENT], acc[0, _TRACE]
-    )
-    low = acc[0, _LOW] - acc[0, _SLACK]
-    high = acc[0, _HIGH] + acc[0, _SLACK]
-    if trace_step != 0.0:
-        guarded |= _apply_joint(rows, traces, trace_step, low, high)
-    value, hit = _in_range(_sparse_get(rows, key, action) + current_step, low, high)
-    if key not in rows:
-        rows[key] = Dict.empty(types.int64, types.float64)
-    rows[key][action] = value
-    return acc[0, _ABS] / acc[0, _WEIGHT], guarded or hit
-
-
+# The pieces of a run, inlined into _run. Both learners' act and feed-back steps are written
+# in _run's step loop itself: numba increfs and decrefs every array (and typed dict) handed to
+# an inlined function whose body branches and loops, once per call, and for those steps (called
+# every step, with five to eight such arguments) that made the engine half as slow again
+# (measured with perf: NRT atomics 12× as many as without; for JAL, in helpers of their own,
+# about 1.7× as many and 0.86× the speed at n_segments = 12). The others run once per episode.
 @njit(cache=True, inline="always")
 def _end_episode(p, ef, di, acc, traces, pair):
     """``activation.end_episode``: traces cleared, no current pair, the range widened by slack."""
@@ -677,6 +608,7 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
     n_acting = n_segments - 1
     n_dense = 0 if p.joint else n_acting
     n_cells = p.n_states * N_ACTIONS
+    n_joint = N_ACTIONS**n_acting if p.joint else 1  # JAL's composite actions
     q = np.zeros((n_dense, p.n_states, N_ACTIONS))
     qf = q.reshape((n_dense, n_cells))
     ef = np.zeros((n_dense, n_cells))
@@ -736,7 +668,27 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
             previous_y = tip_y
             previous_distance = final_distance
             if p.joint:
-                _act_joint(rng, p, rows, traces, pair, acc, headings, turns)
+                # JointAgent.act(): one ε-greedy composite action, each member's share performed.
+                key = _joint_key(p, headings)
+                if rng.random() < p.epsilon:
+                    a = rng.integers(0, n_joint)
+                    greedy = _sparse_get(rows, key, a) == _sparse_best(rows, key, n_joint)
+                else:
+                    a = _sparse_greedy(rng, rows, key, n_joint)
+                    greedy = True
+                discount = _trace_discount(p.trace_mode, p.gamma, p.trace_decay, greedy)
+                previous = (pair[0], pair[1], pair[2])
+                _start_joint(
+                    key, a, discount, previous, pair[3] != 0, p.replacing, p.cutoff, traces
+                )
+                pair[0], pair[1], pair[2], pair[3] = key[0], key[1], a, 1
+                for field in range(_HAS, _WEIGHT + 1):  # _reset_step
+                    acc[0, field] = 0.0
+                composite = a
+                for m in range(n_acting):
+                    turns[m] = ROTATIONS[composite % N_ACTIONS]
+                    composite //= N_ACTIONS
+                rotate_all(headings, turns, p.turn)
             else:
                 # activation.act() of the segments' own learners. Per segment: observe,
                 # EpsilonGreedy.select, TDLearner.start with DenseTraces, _reset_step, perform.
@@ -808,9 +760,47 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
             reached = column == target_c and row == target_r
             reward = step_reward(p.reward, reward_params, previous_distance, distance, reached)
             if p.joint:
-                error, guarded = _feed_back_joint(
-                    p, rows, traces, pair, acc, headings, reward, reached
-                )
+                # activation.feed_back of the joint learner: it hears the environment, learns.
+                key = (pair[0], pair[1])
+                action = pair[2]
+                next_value = 0.0
+                if not reached:
+                    after = _joint_key(p, headings)
+                    next_value = _sparse_best(rows, after, n_joint)
+                    if p.sarsa_style:
+                        mean = _sparse_mean(rows, after, n_joint)
+                        next_value = (1.0 - p.epsilon) * next_value + p.epsilon * mean
+                traced = len(traces) > 0
+                best = _sparse_best(rows, key, n_joint) if p.peng and traced else 0.0
+                if acc[0, _HAS] == 0.0:
+                    acc[0, _VALUE] = _sparse_get(rows, key, action)
+                    acc[0, _HAS] = 1.0
+                (
+                    acc[0, _RATE], acc[0, _CURRENT], acc[0, _TRACE], acc[0, _ABS], acc[0, _WEIGHT],
+                    acc[0, _LOW], acc[0, _HIGH], acc[0, _SLACK],
+                ) = _receive(
+                    acc[0, _VALUE], acc[0, _RATE], acc[0, _CURRENT], acc[0, _TRACE], acc[0, _ABS],
+                    acc[0, _WEIGHT], acc[0, _LOW], acc[0, _HIGH], acc[0, _SLACK], reward,
+                    next_value, 1.0, p.alpha, p.gamma, traced, p.peng, best,
+                )  # fmt: skip
+                # TDLearner.learn
+                error = 0.0
+                guarded = 0
+                if acc[0, _WEIGHT] != 0.0:
+                    trace_here = traces.get((key[0], key[1], action), 0.0)
+                    current_step, trace_step, stopped = _gain_guard(
+                        acc[0, _RATE], trace_here, acc[0, _CURRENT], acc[0, _TRACE]
+                    )
+                    low = acc[0, _LOW] - acc[0, _SLACK]
+                    high = acc[0, _HIGH] + acc[0, _SLACK]
+                    if trace_step != 0.0:
+                        stopped |= _apply_joint(rows, traces, trace_step, low, high)
+                    value, hit = _in_range(_sparse_get(rows, key, action) + current_step, low, high)
+                    if key not in rows:
+                        rows[key] = Dict.empty(types.int64, types.float64)
+                    rows[key][action] = value
+                    guarded = stopped or hit
+                    error = acc[0, _ABS] / acc[0, _WEIGHT]
             else:
                 # activation.feed_back(reward, reached) along the chain, terminal→root: each
                 # learner hears the environment (if no learner downstream feeds it back), learns
