@@ -78,7 +78,15 @@ from models.mjr import physics
 from models.mjr.agents import Segment
 from models.mjr.episodes import EPISODE_COLUMNS
 from models.mjr.model import MultiJointRobot
-from models.mjr.physics import COS, N_ACTIONS, ROTATIONS, SIN, STEP_DEGREES, TURN
+from models.mjr.physics import (
+    COS,
+    LINK_ORIENTATION,
+    N_ACTIONS,
+    ROTATIONS,
+    SIN,
+    STEP_DEGREES,
+    TURN,
+)
 from models.mjr.world import GrandPrixReward, LinkOrientation
 
 __all__ = [
@@ -112,14 +120,17 @@ def _compile(module: Any, names: tuple[str, ...]) -> SimpleNamespace:
 COMPILED_PHYSICS = _compile(
     physics,
     (
-        "point_distance", "forward_kinematics", "rotate", "rotate_all", "cell_of", "draw_target",
-        "link_orientation", "encode_state", "grand_prix_reward", "step_reward", "is_deadlock",
+        "point_distance", "forward_kinematics", "tip_position", "rotate", "turn_link",
+        "rotate_all", "cell_of", "draw_target", "link_orientation", "encode_state",
+        "grand_prix_reward", "step_reward", "is_deadlock",
     ),
 )  # fmt: skip
 point_distance = COMPILED_PHYSICS.point_distance
 forward_kinematics = COMPILED_PHYSICS.forward_kinematics
+tip_position = COMPILED_PHYSICS.tip_position
 rotate = COMPILED_PHYSICS.rotate
 rotate_all = COMPILED_PHYSICS.rotate_all
+turn_link = COMPILED_PHYSICS.turn_link
 cell_of = COMPILED_PHYSICS.cell_of
 draw_target = COMPILED_PHYSICS.draw_target
 encode_state = COMPILED_PHYSICS.encode_state
@@ -639,9 +650,7 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
     while True:
         # _start_episode
         headings[:] = initial_headings
-        tip_x, tip_y = forward_kinematics(
-            headings, p.base_x, p.base_y, p.segment_length, cos_t, sin_t, xs, ys
-        )
+        tip_x, tip_y = tip_position(headings, p.base_x, p.base_y, p.segment_length, cos_t, sin_t)
         if p.random_target and episode > 1:
             ok, target_c, target_r = _draw(rng, p, initial_headings, cos_t, sin_t, xs, ys)
             if not ok:
@@ -695,7 +704,19 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
                 if p.simultaneous:
                     for j in range(n_acting):  # every segment observes before any acts
                         turns[j] = encode_state(p.encoder, headings, j)
+                # A sequential arm whose segments see only the link they rotate (link
+                # orientation) turns the links lazily: link j + 1 catches up with the turns of
+                # the segments before j just before segment j observes it, and each link takes
+                # the turn of the segment just before it at the end. The pose is the same
+                # integers as rotating every following link after each segment, in linear time.
+                lazy = not p.simultaneous and p.encoder == LINK_ORIENTATION
+                offset = 0
                 for j in range(n_acting):
+                    if lazy and offset != 0:
+                        heading = headings[j + 1] + offset
+                        if heading >= p.turn:
+                            heading -= p.turn
+                        headings[j + 1] = heading
                     s = turns[j] if p.simultaneous else encode_state(p.encoder, headings, j)
                     best = q[j, s, 0]
                     for b in range(1, N_ACTIONS):
@@ -746,14 +767,29 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
                     for field in range(_HAS, _WEIGHT + 1):  # _reset_step (a slice view costs)
                         acc[j, field] = 0.0
                     turns[j] = ROTATIONS[a]
-                    if not p.simultaneous:
+                    if lazy:
+                        offset += turns[j]
+                        if offset < 0 or offset >= p.turn:
+                            offset %= p.turn
+                    elif not p.simultaneous:
                         rotate(headings, j, turns[j], p.turn)
                 if p.simultaneous:
-                    rotate_all(headings, turns, p.turn)
+                    # rotate_all written out over its scalar step: as an inlined function
+                    # with array arguments and a loop it cost an atomic incref and decref per
+                    # step (perf: twice the atomics of the engine before, for local-joint).
+                    offset = 0
+                    for k in range(1, n_segments):
+                        headings[k], offset = turn_link(headings[k], offset, turns[k - 1], p.turn)
+                elif lazy:
+                    for k in range(1, n_segments):
+                        heading = headings[k] + turns[k - 1]
+                        if heading < 0 or heading >= p.turn:
+                            heading %= p.turn
+                        headings[k] = heading
             if turns[0] != 0:
                 root_rotation += abs(turns[0]) * STEP_DEGREES
-            tip_x, tip_y = forward_kinematics(
-                headings, p.base_x, p.base_y, p.segment_length, cos_t, sin_t, xs, ys
+            tip_x, tip_y = tip_position(
+                headings, p.base_x, p.base_y, p.segment_length, cos_t, sin_t
             )
             distance = point_distance(tip_x, tip_y, center_x, center_y)
             column, row = cell_of(tip_x, tip_y, p.cell_size)

@@ -92,6 +92,27 @@ def forward_kinematics(
     return x, y
 
 
+def tip_position(
+    headings: Any,
+    base_x: float,
+    base_y: float,
+    segment_length: float,
+    cos_t: Any,
+    sin_t: Any,
+) -> tuple[float, float]:
+    """The tip of a chain of equal links: :func:`forward_kinematics` without the joints.
+
+    The same additions in the same order, so the same tip bit for bit; the engine's step needs
+    only the tip, and writing every joint cost it a store per link and two buffer arguments.
+    """
+    x = base_x
+    y = base_y
+    for k in range(len(headings)):
+        x += segment_length * cos_t[headings[k]]
+        y += segment_length * sin_t[headings[k]]
+    return x, y
+
+
 def rotate(headings: Any, index: int, steps: int, turn: int) -> None:
     """Segment ``index`` turns every following link by ``steps`` (in place), modulo ``turn``."""
     if steps == 0:
@@ -112,13 +133,31 @@ def rotate_all(headings: Any, turns: Any, turn: int) -> None:
     """
     offset = 0
     for k in range(1, len(headings)):
-        offset += turns[k - 1]
-        if offset < 0 or offset >= turn:
-            offset %= turn
-        heading = headings[k] + offset
-        if heading >= turn:
-            heading -= turn
-        headings[k] = heading
+        headings[k], offset = turn_link(headings[k], offset, turns[k - 1], turn)
+
+
+def turn_link(heading: int, offset: int, steps: int, turn: int) -> tuple[int, int]:
+    """One link of :func:`rotate_all`: the turns so far grow by ``steps``, the link turns by them.
+
+    Scalars in and out, so a compiled loop over the links costs no reference counting.
+
+    Args:
+        heading: The link's heading, in ``[0, turn)``.
+        offset: The turns of the segments before the previous one, in ``[0, turn)``.
+        steps: The previous segment's turn.
+        turn: Steps in a full turn.
+
+    Returns:
+        ``(heading, offset)``: the link's new heading and the turns up to it, both in
+        ``[0, turn)``.
+    """
+    offset += steps
+    if offset < 0 or offset >= turn:
+        offset %= turn
+    heading += offset
+    if heading >= turn:
+        heading -= turn
+    return heading, offset
 
 
 def cell_of(x: float, y: float, cell_size: float) -> tuple[int, int]:
