@@ -7,15 +7,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import sys
+import threading
 import tomllib
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from batch.executors import EXECUTORS, MAX_WORKERS, Executor, make_executor
 from batch.report import markdown_table, write_report
-from batch.runner import ENGINES, timed_sweep
+from batch.runner import ENGINES, SweepInterrupted, timed_sweep
 from batch.sweep import PAPER_ALGORITHMS, Sweep
 
 #: A sweep file is a few lines; a larger one is not a sweep file (or is /dev/zero).
@@ -111,9 +114,25 @@ def _common(parser: argparse.ArgumentParser, default_out: str) -> None:
     )
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line, like every other refusal of the command.
+
+    Only a missing subcommand still shows the usage: there it is the help the user needs.
+    """
+
+    def error(self, message: str) -> NoReturn:
+        if "required: COMMAND" in message:
+            super().error(message)
+        message = " ".join(message.split()).removeprefix("argument ")
+        flag, sep, rest = message.partition(": ")
+        if sep and rest.startswith(flag):
+            message = rest  # the option's own check already names it
+        self.exit(2, f"mesa-rtd: error: {message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``mesa-rtd``."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="mesa-rtd",
         description="Collective RL with Related TD on the Multi-Joined Robot: run and report "
         "the paper's comparison of Joint-RL against RTD.",
@@ -163,8 +182,12 @@ def _read_config(path: Path) -> dict[str, Any]:
             f"--config {path}: larger than {MAX_CONFIG_BYTES >> 20} MiB; a sweep file is a few "
             "lines of TOML"
         )
+    if not data.strip():
+        # Not the default sweep in silence: an empty file is more likely a mistake.
+        raise ValueError(f"--config {path} is empty; give the sweep's keys, or leave --config out")
     try:
-        text = data.decode("utf-8")
+        # A byte-order mark (Windows editors write one) is accepted: tomllib refuses it.
+        text = data.decode("utf-8-sig")
     except UnicodeDecodeError as error:
         raise ValueError(
             f"--config {path}: not a TOML text file (byte {data[error.start]:#04x} at "
@@ -174,6 +197,13 @@ def _read_config(path: Path) -> dict[str, Any]:
         config = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise ValueError(f"--config {path}: not valid TOML ({error})") from None
+    except RecursionError:
+        raise ValueError(f"--config {path}: not valid TOML (nested too deeply)") from None
+    if not config:
+        raise ValueError(
+            f"--config {path} sets no key (only comments); give the sweep's keys, or leave "
+            "--config out"
+        )
     if "parameters" in config and not isinstance(config["parameters"], dict):
         # [[parameters]] is an array of tables, `parameters = 5` a number: neither names values.
         raise ValueError(
@@ -274,11 +304,79 @@ def _one_line(error: BaseException) -> str:
     return " ".join(text.split())
 
 
+def _check_names(args: argparse.Namespace) -> None:
+    """Refuse a path whose name is not valid UTF-8, before it is made or written.
+
+    Such a name (bytes from a damaged listing, another encoding) reaches Python as lone
+    surrogates: creating it works, but every line that names it afterwards fails.
+    """
+    for flag, attribute in (
+        ("DATA", "data"),
+        ("--out", "out"),
+        ("--config", "config"),
+        ("--reproduction", "reproduction"),
+    ):
+        _check_name(flag, getattr(args, attribute, None))
+
+
+def _check_name(flag: str, path: Path | None) -> None:
+    if path is None:
+        return
+    try:
+        str(path).encode("utf-8")
+    except UnicodeEncodeError:
+        shown = os.fsencode(path).decode("utf-8", "backslashreplace")
+        raise ValueError(f"{flag} {shown}: the name is not valid UTF-8") from None
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main process so that a sweep stops as on Ctrl-C."""
+
+
+def _raise_terminated(signum: int, frame: object) -> None:
+    raise _Terminated
+
+
+def _interrupted(error: KeyboardInterrupt) -> int:
+    """Report an interruption in one line; the exit code a shell gives the signal."""
+    terminated = isinstance(error, _Terminated) or isinstance(error.__cause__, _Terminated)
+    if isinstance(error, SweepInterrupted) and error.out is not None and error.stored:
+        line = (
+            f"interrupted; {error.stored} of {error.total} runs stored; finish with --resume "
+            f"--out {error.out}"
+        )
+    elif isinstance(error, SweepInterrupted) and error.out is not None:
+        line = "interrupted before any run was stored; nothing was kept"
+    else:
+        line = "interrupted"
+    print(f"mesa-rtd: {line}", file=sys.stderr)
+    return 128 + (signal.SIGTERM if terminated else signal.SIGINT)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``mesa-rtd``; returns the exit code."""
+    """Entry point of ``mesa-rtd``; returns the exit code.
+
+    Ctrl-C and SIGTERM stop a sweep with one line (exit codes 130 and 143): the runs stored
+    are kept, to be finished with ``--resume``.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
+    # Only the main thread may set a handler (main() may be called from a thread, in a test);
+    # pool workers never run main(), so the handler stays in the main process.
+    handles = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _raise_terminated) if handles else None
     try:
+        return _main(args)
+    except KeyboardInterrupt as error:
+        return _interrupted(error)
+    finally:
+        if handles and previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main(args: argparse.Namespace) -> int:
+    try:
+        _check_names(args)
         if args.command == "compare":
             return _run(args, dict(COMPARE), report=True)
         if args.command == "sweep":

@@ -10,10 +10,13 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import contextlib
 import copy
 import multiprocessing
 import os
+import signal
 import socket
+import threading
 from collections.abc import Callable, Iterable, Iterator, Sized
 from typing import Any, Protocol
 
@@ -87,8 +90,44 @@ class LocalProcesses:
             yield from map(function, items)
             return
         # spawn, as mesa.batch_run does: workers start clean whatever the parent imported.
-        with multiprocessing.get_context("spawn").Pool(processes) as pool:
+        context = multiprocessing.get_context("spawn")
+        with _ignoring_interrupts():
+            pool = context.Pool(processes, initializer=_leave_signals_to_the_parent)
+        with pool:
             yield from pool.imap_unordered(function, items)
+
+
+@contextlib.contextmanager
+def _ignoring_interrupts() -> Iterator[None]:
+    """Ignore Ctrl-C while worker processes are started, so that they start ignoring it.
+
+    An ignored signal stays ignored across exec, and Python then installs no handler of its
+    own: a worker still importing when Ctrl-C comes does not print a traceback. (A Ctrl-C in
+    these few milliseconds is lost.) Only the main thread may change a handler.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        if previous is not None:  # None: a handler not set from Python, left as it was
+            signal.signal(signal.SIGINT, previous)
+
+
+def _leave_signals_to_the_parent() -> None:
+    """In a pool worker: leave Ctrl-C and a SIGTERM sent to the whole job to the parent.
+
+    A terminal's Ctrl-C (and ``kill -TERM -PGID``) reaches every process of the job. The
+    parent alone stops the sweep, by terminating the pool. A worker that raised
+    KeyboardInterrupt too would print its own traceback and a broken pipe; one that died of
+    the job's SIGTERM could hold the pool's task-queue lock, on which ``Pool.terminate`` then
+    waits forever. So the worker leaves the job's process group (the pool's own SIGTERM still
+    ends it, with the default action, whatever it is doing) and ignores Ctrl-C.
+    """
+    os.setpgid(0, 0)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class DaskCluster:

@@ -7,9 +7,13 @@ Holds :func:`write_report`, which ``mesa-rtd report`` and ``mesa-rtd compare`` c
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import numbers
+import os
+import shutil
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +23,7 @@ import pyarrow as pa
 
 from batch import analysis
 from batch.figures import make_figures, save_figures
+from batch.store import _file_mode, _make_folders, _reason, _remove_folders
 
 _VERDICT_MARK = {
     "reproduced": "✅ reproduced",
@@ -181,6 +186,7 @@ def _check_frame(frame: pd.DataFrame, meta: dict[str, Any], table: Path, describ
             )
     if frame.empty:
         raise ValueError(f"{table} holds no rows")
+    _check_values(frame, table)
     mismatch = f"{table} and {described} come from different sweeps"
     # A lower-case column is a run's parameter (the reporters are capitalised): each must be
     # one sweep.json lists, or runs of different settings would be pooled.
@@ -204,11 +210,15 @@ def _check_frame(frame: pd.DataFrame, meta: dict[str, Any], table: Path, describ
     expected = math.prod(
         len(v) for v in (sweep["algorithms"], sweep["n_segments"], sweep["seeds"])
     ) * math.prod(len(v) for v in sweep["parameters"].values())
+    if meta.get("runs", expected) != expected:
+        raise ValueError(
+            f"{described}: runs is {meta['runs']}, but its sweep's grid has {expected} runs"
+        )
     runs = set(frame["run"].unique())
-    if runs != set(range(expected)) or meta.get("runs", expected) != expected:
+    if runs != set(range(expected)):
         raise ValueError(
             f"{mismatch}: the data hold {len(runs)} runs numbered {min(runs)}…{max(runs)}, "
-            f"sweep.json describes {meta.get('runs', expected)} (0…{expected - 1})"
+            f"sweep.json's grid has {expected} runs (0…{expected - 1})"
         )
     lengths = frame.groupby("run").size()
     if (lengths != sweep["episodes"]).any():
@@ -219,6 +229,46 @@ def _check_frame(frame: pd.DataFrame, meta: dict[str, Any], table: Path, describ
         )
     if meta.get("rows", len(frame)) != len(frame):
         raise ValueError(f"{mismatch}: the data hold {len(frame)} rows, sweep.json {meta['rows']}")
+
+
+def _check_values(frame: pd.DataFrame, table: Path) -> None:
+    """Refuse values no sweep writes: they would give a report of nonsense, or warnings.
+
+    Counts (run, n_segments, seed, Episode, Steps) are whole numbers ≥ 0 (Episode ≥ 1),
+    numbers finite, measures and flags present (MeanRTDError may be missing only in an episode
+    of no steps, as the model records it). Each run has each episode once.
+    """
+    for column in ("run", "n_segments", "seed", "Episode", "Steps"):
+        values = frame[column]
+        low = 1 if column == "Episode" else 0
+        whole = values.notna().all() and bool((values == np.floor(values)).all())
+        if not whole or (values < low).any() or np.isinf(values).any():
+            odd = values[~(values.notna() & (values >= low) & (values == np.floor(values)))]
+            shown = odd.iloc[0] if len(odd) else values[np.isinf(values)].iloc[0]
+            shown = shown.item() if isinstance(shown, np.generic) else shown
+            raise ValueError(
+                f"{table}: column {column} must hold whole numbers ≥ {low}, got {shown!r}"
+            )
+    for column in frame.columns:
+        values = frame[column]
+        if pd.api.types.is_bool_dtype(values) or not pd.api.types.is_numeric_dtype(values):
+            if column in _FLAG_COLUMNS and values.isna().any():
+                raise ValueError(f"{table}: column {column} has missing values")
+            continue
+        if np.isinf(values.astype(float)).any():
+            raise ValueError(f"{table}: column {column} holds infinite values")
+        missing = values.isna()
+        if column == "MeanRTDError":
+            missing &= frame["Steps"] > 0  # only an episode of no steps has no mean error
+        if column in _NUMBER_COLUMNS and missing.any():
+            raise ValueError(f"{table}: column {column} has missing values (NaN)")
+    twice = frame.duplicated(["run", "Episode"])
+    if twice.any():
+        first = frame[twice].iloc[0]
+        raise ValueError(
+            f"{table}: run {first['run']} has episode {first['Episode']} more than once "
+            "(columns run, Episode)"
+        )
 
 
 def write_report(
@@ -240,32 +290,101 @@ def write_report(
         ValueError: If ``data`` holds no readable sweep, its two files do not agree, or the
             report cannot be written where asked.
     """
-    out = Path(data if out is None else out)
-    if out.exists() and not out.is_dir():
+    data = Path(data)
+    if data.exists() and not data.is_dir():
+        raise ValueError(f"DATA {data} is a file, not a sweep folder")
+    if out is not None and Path(out).exists() and not Path(out).is_dir():
         raise ValueError(f"--out {out} is a file, not a folder")
+    out = Path(data if out is None else out)
     if reproduction is not None:
         reproduction = Path(reproduction)
         if not reproduction.parent.is_dir():
             raise ValueError(f"--reproduction {reproduction}: no folder {reproduction.parent}")
         if reproduction.is_dir():
             raise ValueError(f"--reproduction {reproduction} is a folder; name a file")
+        if _not_regular(reproduction):
+            # It is written under a temporary name and renamed over: that would replace a
+            # device or a pipe (/dev/full, /dev/stdout) with a file.
+            raise ValueError(f"--reproduction {reproduction} is not a regular file; name a file")
     frame, meta = read_sweep(data, reproduction=reproduction is not None)
     runs = analysis.per_run(frame)
     table = analysis.summary(runs)
     claims = analysis.claims(runs)
     figures = make_figures(frame, runs)
-    try:
-        files = save_figures(figures, out)
-        runs.to_csv(out / "runs.csv", index=False)
-        table.to_csv(out / "summary.csv", index=False)
-        (out / "summary.md").write_text(markdown_table(table) + "\n")
-        files += [out / "runs.csv", out / "summary.csv", out / "summary.md"]
-        if reproduction is not None:
-            reproduction.write_text(_reproduction(meta, table, claims, files, reproduction.parent))
-            files.append(reproduction)
-    except OSError as error:
-        raise ValueError(f"cannot write the report into {out} ({_one_line(error)})") from None
+    files = _write_files(out, figures, runs, table, meta, claims, reproduction)
     return {"summary": table, "runs": runs, "claims": claims, "files": files}
+
+
+def _not_regular(path: Path) -> bool:
+    """Whether ``path`` exists (or a link there points) as something other than a file."""
+    return (path.exists() or path.is_symlink()) and not path.is_file()
+
+
+def _write_files(
+    out: Path,
+    figures: dict[str, Any],
+    runs: pd.DataFrame,
+    table: pd.DataFrame,
+    meta: dict[str, Any],
+    claims: list,
+    reproduction: Path | None,
+) -> list[Path]:
+    """Write the report all or nothing: into a hidden folder in ``out``, then renamed in place.
+
+    A report that fails midway (a full disk) thus leaves no mix of new and old files; only
+    the renames at the end, each atomic, could be cut short.
+    """
+    try:
+        made = _make_folders(out)
+    except OSError as error:
+        raise ValueError(f"--out {out}: cannot create it ({_reason(error)})") from None
+    staged: list[Path] = []
+    staging: Path | None = None
+    try:
+        try:
+            staging = Path(tempfile.mkdtemp(dir=out, prefix=".report-"))
+            staged = save_figures(figures, staging)
+            runs.to_csv(staging / "runs.csv", index=False)
+            table.to_csv(staging / "summary.csv", index=False)
+            (staging / "summary.md").write_text(markdown_table(table) + "\n")
+            staged += [staging / "runs.csv", staging / "summary.csv", staging / "summary.md"]
+        except OSError as error:
+            raise ValueError(f"--out {out}: cannot write the report ({_reason(error)})") from None
+        files = [out / path.name for path in staged]
+        for target in files:
+            if target.is_dir() or _not_regular(target):
+                raise ValueError(f"--out {out}: {target} is not a regular file; move it away")
+        if reproduction is not None:
+            text = _reproduction(meta, table, claims, files, reproduction.parent)
+            try:
+                handle, name = tempfile.mkstemp(
+                    dir=reproduction.parent, prefix=f".{reproduction.name}.", suffix=".tmp"
+                )
+                staged.append(Path(name))
+                with os.fdopen(handle, "w", encoding="utf-8") as stream:
+                    stream.write(text)
+                os.chmod(name, _file_mode())  # as any file the user writes, not mkstemp's 0600
+            except OSError as error:
+                raise ValueError(
+                    f"--reproduction {reproduction}: cannot write it ({_reason(error)})"
+                ) from None
+            files.append(reproduction)
+        try:
+            for source, target in zip(staged, files, strict=True):
+                os.replace(source, target)
+        except OSError as error:
+            raise ValueError(f"--out {out}: cannot write the report ({_reason(error)})") from None
+    except BaseException:
+        for path in staged:
+            with contextlib.suppress(OSError):
+                path.unlink(missing_ok=True)
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
+        _remove_folders(made)
+        raise
+    if staging is not None:
+        shutil.rmtree(staging, ignore_errors=True)
+    return files
 
 
 def _sweep_command(sweep: dict[str, Any], engine: str | None) -> str:

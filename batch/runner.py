@@ -33,6 +33,23 @@ from models.mjr.episodes import EPISODE_COLUMNS
 ENGINES = ("mesa", "compiled")
 
 
+class SweepInterrupted(KeyboardInterrupt):
+    """A sweep stopped by Ctrl-C (or a signal raised as one); what it stored is kept.
+
+    Attributes:
+        stored: Runs stored in ``out`` (0 when the sweep had no ``out``, or stored nothing and
+            left no folder behind).
+        total: Runs of the sweep.
+        out: The sweep's folder, or ``None``.
+    """
+
+    def __init__(self, stored: int, total: int, out: Path | None) -> None:
+        super().__init__(f"interrupted; {stored} of {total} runs stored")
+        self.stored = stored
+        self.total = total
+        self.out = out
+
+
 def execute_run(spec: RunSpec, engine: str = "mesa") -> tuple[int, pd.DataFrame]:
     """One run's rows (one per episode), tidy: run columns, swept parameters, reporters.
 
@@ -142,8 +159,13 @@ def run_sweep(
         if announce is not None:
             announce(sweep.n_runs, executor)
         results = executor.map_unordered(run, sweep.iter_runs())
-        return _combine([frame for _, frame in _progress(results, sweep.n_runs, progress)])
+        try:
+            return _combine([frame for _, frame in _progress(results, sweep.n_runs, progress)])
+        except KeyboardInterrupt as error:
+            _stop(results)
+            raise SweepInterrupted(0, sweep.n_runs, None) from error
     start = time.perf_counter()
+    results = iter(())
     with SweepFolder(out, sweep, resume=resume, overwrite=overwrite) as folder:
         try:
             done = folder.done()
@@ -154,7 +176,8 @@ def run_sweep(
             if progress and done:
                 print(f"mesa-rtd: {len(done)} of {sweep.n_runs} runs already done; running {todo}")
             specs = (spec for spec in sweep.iter_runs() if spec.run not in done)
-            for number, frame in _progress(executor.map_unordered(run, specs), todo, progress):
+            results = executor.map_unordered(run, specs)
+            for number, frame in _progress(results, todo, progress):
                 folder.write_run(number, frame)
             frame = folder.read_runs()
             folder.finish(
@@ -164,6 +187,7 @@ def run_sweep(
                 ran_on=f"{engine} engine, {executor!r}",
             )
         except OutputError as error:
+            _stop(results)
             stored = len(folder.done()) if folder.runs_dir.is_dir() else 0
             folder.abandon()  # nothing stored: leave no sweep.json of a sweep that never ran
             if stored:
@@ -172,10 +196,23 @@ def run_sweep(
                     "with --resume once it can be written"
                 ) from error
             raise
+        except KeyboardInterrupt as error:
+            _stop(results)  # stops the workers (a pool is terminated, not left to finish)
+            folder.abandon()
+            stored = len(folder.done()) if folder.runs_dir.is_dir() else 0
+            raise SweepInterrupted(stored, sweep.n_runs, out) from error
         except BaseException:
+            _stop(results)
             folder.abandon()
             raise
     return frame
+
+
+def _stop(results: Iterable) -> None:
+    """Close an executor's result stream, which stops its workers (a pool is terminated)."""
+    close = getattr(results, "close", None)
+    if close is not None:
+        close()
 
 
 def _capped(executor: Executor, runs: int) -> Executor:

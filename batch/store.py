@@ -18,6 +18,8 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import json
+import math
+import numbers
 import os
 import re
 import tempfile
@@ -27,6 +29,8 @@ from typing import Any
 
 import mesa
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from batch.sweep import Sweep
 from mesa_rtd import __version__
@@ -172,6 +176,9 @@ class SweepFolder:
             if overwrite:
                 self._clear()
             self._remove_temporaries()
+            # Before any run starts: a stored run that is not the run of its number (copied,
+            # renamed, left by another sweep) would be pooled as if it were.
+            self._check_stored()
             if not self.runs_dir.is_dir():
                 self.runs_dir.mkdir()
                 self._made.append(self.runs_dir)
@@ -290,6 +297,61 @@ class SweepFolder:
             **extra,
         }
 
+    def _check_stored(self) -> None:
+        """Refuse a stored run file that is not the run its name gives, of this sweep.
+
+        Only the identity columns (and ``Episode``) are read, so checking a large folder
+        costs little beside running it.
+
+        Raises:
+            ValueError: Naming the file and what is wrong; it should be deleted and the sweep
+                resumed.
+        """
+        if not self.runs_dir.is_dir():
+            return
+        for run in sorted(self.done()):
+            problem = self._stored_problem(run)
+            if problem:
+                again = " to run it again" if run < self.sweep.n_runs else ""
+                raise ValueError(f"{self.run_path(run)}: {problem}; delete it and resume{again}")
+
+    def _stored_problem(self, run: int) -> str:
+        """What is wrong with the stored file of ``run`` ("" if nothing)."""
+        sweep = self.sweep
+        if run >= sweep.n_runs:
+            return f"run {run} is outside this sweep's {sweep.n_runs} runs (0…{sweep.n_runs - 1})"
+        spec = sweep.spec(run)
+        expected = {
+            "run": run,
+            "algorithm": spec.parameters["algorithm"],
+            "n_segments": spec.parameters["n_segments"],
+            "seed": spec.seed,
+            **{name: spec.parameters[name] for name in sweep.parameters},
+        }
+        path = self.run_path(run)
+        try:
+            columns = pq.read_schema(path).names
+            missing = [name for name in (*expected, "Episode") if name not in columns]
+            if missing:
+                return f"this stored run lacks the columns {', '.join(missing)}"
+            table = pq.read_table(path, columns=[*expected, "Episode"])
+        except (OSError, ValueError, pa.ArrowException) as error:
+            return f"cannot read this stored run ({' '.join(str(error).split())})"
+        for name, value in expected.items():
+            held = table.column(name).to_pylist()
+            want = _comparable(value)
+            odd = [v for v in held if _comparable(v) != want][:1]
+            if odd or not held:
+                shown = repr(odd[0]) if odd else "nothing"
+                return f"it holds {name} = {shown} where run {run} of this sweep has {value!r}"
+        episodes = sorted(table.column("Episode").to_pylist(), key=lambda v: (v is None, v))
+        if episodes != list(range(1, sweep.episodes + 1)):
+            return (
+                f"it holds {len(episodes)} rows, not episodes 1…{sweep.episodes} once each as "
+                "this sweep runs them"
+            )
+        return ""
+
     def run_path(self, run: int) -> Path:
         """File of one run's rows."""
         return self.runs_dir / f"run-{run:06d}.parquet"
@@ -362,6 +424,25 @@ class SweepFolder:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _comparable(value: Any) -> Any:
+    """A value as a run spec and a Parquet file both hold it, to compare the two.
+
+    None for None and NaN, floats for numbers (an int next to a None comes back as a float),
+    lists for sequences, the value itself otherwise.
+    """
+    if isinstance(value, bool):
+        return ("bool", value)
+    if value is None or (isinstance(value, numbers.Real) and math.isnan(value)):
+        return None
+    if isinstance(value, numbers.Real):
+        return float(value)
+    if isinstance(value, list | tuple):
+        return tuple(_comparable(v) for v in value)
+    if isinstance(value, dict):
+        return tuple(sorted((str(k), _comparable(v)) for k, v in value.items()))
+    return value
 
 
 def load(folder: Path) -> tuple[pd.DataFrame, dict[str, Any]]:

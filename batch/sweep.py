@@ -238,6 +238,27 @@ class Sweep:
                     seed=seed,
                 )
 
+    def spec(self, run: int) -> RunSpec:
+        """The run numbered ``run``, as :meth:`iter_runs` would give it, without iterating.
+
+        Raises:
+            ValueError: If ``run`` is not a number of this sweep (0 … ``n_runs`` − 1).
+        """
+        if not 0 <= run < self.n_runs:
+            raise ValueError(f"run {run} is outside this sweep's {self.n_runs} runs")
+        index, k = divmod(run, len(self.seeds))
+        names = ["algorithm", "n_segments", *self.parameters]
+        grids = [self.algorithms, self.n_segments, *self.parameters.values()]
+        values = []
+        # The last grid varies fastest, as in itertools.product.
+        for grid in reversed(grids):
+            index, place = divmod(index, len(grid))
+            values.append(grid[place])
+        combination = dict(zip(names, reversed(values), strict=True))
+        return RunSpec(
+            run=run, parameters={**combination, "max_episodes": self.episodes}, seed=self.seeds[k]
+        )
+
     def runs(self) -> list[RunSpec]:
         """Every run, numbered in combination order with the seed fastest."""
         return list(self.iter_runs())

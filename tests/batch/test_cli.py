@@ -49,7 +49,35 @@ def test_empty_parameter_list_is_refused_by_the_parser(capsys):
     with pytest.raises(SystemExit) as info:
         main(["sweep", "--param", "alpha="])
     assert info.value.code == 2
-    assert "empty list of values" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err == "mesa-rtd: error: --param alpha has an empty list of values\n"
+
+
+@pytest.mark.parametrize(
+    ("argv", "line"),
+    [
+        (["sweep", "--seeds", "-1"], "mesa-rtd: error: --seeds: expected a number ≥ 1, got -1"),
+        (["sweep", "--engine", "gpu"], "mesa-rtd: error: --engine: invalid choice: 'gpu'"),
+        (["sweep", "--bogus"], "mesa-rtd: error: unrecognized arguments: --bogus"),
+        (["report"], "mesa-rtd: error: the following arguments are required: data"),
+        (["bogus"], "mesa-rtd: error: COMMAND: invalid choice: 'bogus'"),
+    ],
+)
+def test_every_parse_error_is_one_line(argv, line, capsys):
+    # The 6-line usage block before it buried the one line that says what is wrong.
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(line), err
+
+
+def test_no_command_shows_the_usage(capsys):
+    with pytest.raises(SystemExit) as info:
+        main([])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: mesa-rtd") and "required: COMMAND" in err
 
 
 def test_invalid_toml_and_unknown_keys(tmp_path, capsys):
@@ -224,7 +252,8 @@ def test_absurd_process_counts_are_refused_by_the_parser(capsys):
     with pytest.raises(SystemExit) as info:
         main(["sweep", *ONE, "--processes", "5000"])
     assert info.value.code == 2
-    assert "at most 1024 workers" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "at most 1024 workers" in err and err.count("\n") == 1
 
 
 def test_processes_are_capped_at_the_runs_to_do(tmp_path, capsys, monkeypatch):
@@ -235,7 +264,7 @@ def test_processes_are_capped_at_the_runs_to_do(tmp_path, capsys, monkeypatch):
     class SerialPool:
         """Records the pool size the executor asks for; runs the work here."""
 
-        def __init__(self, processes):
+        def __init__(self, processes, **options):
             started.append(processes)
 
         def __enter__(self):

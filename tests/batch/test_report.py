@@ -151,7 +151,7 @@ CORRUPTIONS = {
         "the data vary max_episode_steps, sweep.json does not",
     ),
     "other episodes": (edit_sweep(episodes=5), "run 0 has 3 episodes in the data, sweep.json"),
-    "other run count": (edit_meta(runs=3), "the data hold 2 runs numbered 0…1"),
+    "other run count": (edit_meta(runs=3), "runs is 3, but its sweep's grid has 2 runs"),
     "more runs in the data": (a_run_twice, "the data hold 3 runs numbered 0…2"),
     "other row count": (edit_meta(rows=5), "the data hold 6 rows, sweep.json 5"),
 }
