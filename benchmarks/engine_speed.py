@@ -29,16 +29,14 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import json
 import statistics
-import subprocess
-import sys
 import time
 import tomllib
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import pandas as pd
+from trees import parse_tree, run_in_tree
 
 from models.mjr import MultiJointRobot
 from models.mjr.engine import run_compiled
@@ -51,6 +49,7 @@ PAPER = Path(__file__).resolve().parent.parent / "batch" / "paper.toml"
 _CHILD = """
 import importlib.util, json, sys
 sys.path.insert(0, sys.argv[1])
+sys.path.append(sys.argv[2].rsplit("/", 1)[0])  # the benchmark imports trees.py beside it
 import mesa_rtd, models.mjr
 spec = importlib.util.spec_from_file_location("engine_speed", sys.argv[2])
 bench = importlib.util.module_from_spec(spec)
@@ -98,24 +97,8 @@ def measure_in(
 ) -> tuple[float, str]:
     """:func:`measure_engine` in a fresh interpreter importing the library from ``tree``."""
     numbers = (n_segments, algorithm, episodes, seeds, best_of)
-    args = [str(tree), __file__, *map(str, numbers)]
-    output = subprocess.run(
-        [sys.executable, "-c", _CHILD, *args], check=True, capture_output=True, text=True
-    ).stdout
-    result = json.loads(output.strip().splitlines()[-1])
-    for module in map(Path, result["modules"]):
-        if not module.resolve().is_relative_to(tree.resolve()):
-            raise RuntimeError(f"tree {tree}: {module.parent.name} was imported from {module}")
+    result = run_in_tree(_CHILD, tree, __file__, *numbers)
     return result["rate"], result["digest"]
-
-
-def _parse_tree(text: str) -> tuple[str, Path]:
-    name, sep, path = text.partition("=")
-    if not sep or not name or not Path(path, "mesa_rtd").is_dir():
-        raise argparse.ArgumentTypeError(
-            f"--tree must be NAME=PATH with PATH a source tree holding mesa_rtd/, got {text!r}"
-        )
-    return name, Path(path)
 
 
 def trees(args: argparse.Namespace) -> None:
@@ -241,9 +224,7 @@ def main() -> None:
     parser.add_argument("--sweep", action="store_true", help="estimate the paper's sweep")
     parser.add_argument("--sweep-seeds", type=int, default=1)
     parser.add_argument("--processes", type=int, default=2)
-    parser.add_argument(
-        "--tree", type=_parse_tree, action="append", default=[], metavar="NAME=PATH"
-    )
+    parser.add_argument("--tree", type=parse_tree, action="append", default=[], metavar="NAME=PATH")
     parser.add_argument("--repeats", type=int, default=5, help="measurements per tree (--tree)")
     parser.add_argument("--best-of", type=int, default=3, help="timings of each run (--tree)")
     args = parser.parse_args()

@@ -16,12 +16,11 @@ the last to the first.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
-import subprocess
-import sys
 import time
 from pathlib import Path
+
+from trees import parse_tree, run_in_tree
 
 #: Runs one measurement: argv[1] (the tree) goes first on sys.path, ahead of the editable
 #: install's finder; measure() comes from this file (argv[2]), not from the tree under test, whose
@@ -29,6 +28,7 @@ from pathlib import Path
 _CHILD = """
 import importlib.util, json, sys
 sys.path.insert(0, sys.argv[1])
+sys.path.append(sys.argv[2].rsplit("/", 1)[0])  # the benchmark imports trees.py beside it
 import mesa_rtd, models.mjr
 spec = importlib.util.spec_from_file_location("segment_steps", sys.argv[2])
 bench = importlib.util.module_from_spec(spec)
@@ -54,24 +54,7 @@ def measure(n_segments: int, algorithm: str, steps: int, seed: int) -> float:
 
 def measure_in(tree: Path, n_segments: int, algorithm: str, steps: int, seed: int) -> float:
     """:func:`measure` in a fresh interpreter importing the library from ``tree``."""
-    args = [str(tree), __file__, str(n_segments), algorithm, str(steps), str(seed)]
-    output = subprocess.run(
-        [sys.executable, "-c", _CHILD, *args], check=True, capture_output=True, text=True
-    ).stdout
-    result = json.loads(output.strip().splitlines()[-1])
-    for module in map(Path, result["modules"]):
-        if not module.resolve().is_relative_to(tree.resolve()):
-            raise RuntimeError(f"tree {tree}: {module.parent.name} was imported from {module}")
-    return result["rate"]
-
-
-def _parse_tree(text: str) -> tuple[str, Path]:
-    name, sep, path = text.partition("=")
-    if not sep or not name or not Path(path, "mesa_rtd").is_dir():
-        raise argparse.ArgumentTypeError(
-            f"--tree must be NAME=PATH with PATH a source tree holding mesa_rtd/, got {text!r}"
-        )
-    return name, Path(path)
+    return run_in_tree(_CHILD, tree, __file__, n_segments, algorithm, steps, seed)["rate"]
 
 
 def main() -> None:
@@ -80,9 +63,7 @@ def main() -> None:
     parser.add_argument("--algorithm", nargs="+", default=["rtd-sarsa-lambda"])
     parser.add_argument("--steps", type=int, default=20_000)
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument(
-        "--tree", type=_parse_tree, action="append", default=[], metavar="NAME=PATH"
-    )
+    parser.add_argument("--tree", type=parse_tree, action="append", default=[], metavar="NAME=PATH")
     args = parser.parse_args()
     if any(n < 2 for n in args.segments):
         parser.error("--segments: each must be an integer >= 2")
