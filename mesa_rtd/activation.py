@@ -22,10 +22,22 @@ from collections.abc import Hashable
 
 from mesa_rtd.agent import CollectiveAgent
 from mesa_rtd.influence import InfluenceGraph, check_max_distance
+from mesa_rtd.td import TDLearner
 
 
 def _is_learner(node: Hashable) -> bool:
     return isinstance(node, CollectiveAgent) and node.learner is not None
+
+
+def _receives_by_default(agent: CollectiveAgent) -> bool:
+    """Whether ``agent`` takes messages with the default hooks, so a step's can go in one call."""
+    hooks = ("receive", "feedback_weight")
+    return (
+        not any(name in vars(agent) for name in hooks)
+        and all(getattr(type(agent), name) is getattr(CollectiveAgent, name) for name in hooks)
+        and type(agent.learner).receive is TDLearner.receive
+        and "receive" not in vars(agent.learner)
+    )
 
 
 class InfluenceActivation:
@@ -75,6 +87,19 @@ class InfluenceActivation:
         )
         self._environment_facing = frozenset(self.environment_facing)
         self._feedback_order = self.agents[::-1]
+        # An agent with the default receive hooks collects a step's messages in an inbox and its
+        # learner takes them in one call (the same arithmetic in the same order); one that
+        # overrides a hook gets each message through it. Which is which is read here, once.
+        self._inboxes: dict[CollectiveAgent, list | None] = {
+            agent: [] if _receives_by_default(agent) else None for agent in self.agents
+        }
+        self._targets = {
+            agent: tuple(
+                (target, distance, distance - 1, self._inboxes[target])
+                for target, distance in self.upstream[agent]
+            )
+            for agent in self.agents
+        }
 
     def acting_order(self) -> tuple[CollectiveAgent, ...]:
         """Learning agents root→terminal."""
@@ -106,17 +131,29 @@ class InfluenceActivation:
         """
         environment_facing = self._environment_facing
         share = reward / len(environment_facing) if self.split_reward else reward
-        upstream = self.upstream
+        inboxes, all_targets = self._inboxes, self._targets
         total = 0.0
         for agent in self._feedback_order:
+            inbox = inboxes[agent]
             if agent in environment_facing:
-                agent.receive(agent.environment_feedback(share, terminal), 1)
+                message = agent.environment_feedback(share, terminal)
+                if inbox is None:
+                    agent.receive(message, 1)
+                else:
+                    inbox.append((message, 1.0))
+            if inbox:
+                agent.receive_all(inbox)
+                inbox.clear()
             total += agent.learn()
-            targets = upstream[agent]
+            targets = all_targets[agent]
             if targets:
                 message = agent.feedback(reward)
-                for target, distance in targets:
-                    target.receive(message, distance)
+                for target, distance, exponent, target_inbox in targets:
+                    if target_inbox is None:
+                        target.receive(message, distance)
+                    else:
+                        # influence_weight(distance, decay), inline on the hot path.
+                        target_inbox.append((message, target.influence_decay**exponent))
         return total / len(self.agents)
 
     def end_episode(self) -> None:

@@ -117,6 +117,18 @@ class CollectiveAgent(Agent):
         """
         return self.learner.receive(feedback, self.feedback_weight(distance))
 
+    def receive_all(self, messages: list[tuple[Feedback, float]]) -> float:
+        """Take a step's ``(feedback, weight)`` messages in one call, as :meth:`receive` would.
+
+        The activation hands an agent its messages this way (weights already applied) when the
+        agent overrides neither :meth:`receive` nor :meth:`feedback_weight`; an agent that
+        overrides either gets each message through :meth:`receive` instead.
+
+        Returns:
+            The RTD error δ of the last message.
+        """
+        return self.learner.receive_all(messages)
+
     # --------------------------------------------------------------- learning
     def learn(self) -> float:
         """Apply the feedback received this step; returns the weighted mean |δ|."""

@@ -14,7 +14,8 @@ visits. One time step is:
    agent or state) the error is eq. (4) of the paper, δ = r + γ·v − Q(s_t, a_t), with
    v = :meth:`~TDLearner.next_value` (best value for Q-style rules, the chosen action's value for
    SARSA-style). All messages of a step are measured against the same Q(s_t, a_t), so their
-   order does not matter.
+   order does not matter. :meth:`TDLearner.receive_all` takes a step's messages in one call with
+   the same arithmetic in the same order (the activation's hot path).
 3. :meth:`TDLearner.learn` applies Σ_w α·w·δ once: to the current pair with trace 1 and to every
    earlier eligible pair (s, a) with its trace e(s, a) — eq. (5) and (9) with eligibility
    traces, the RTD error taking the TD error's place in SARSA(λ)'s update.
@@ -26,7 +27,8 @@ the next state. In RTD the messages come from the agents this one acted on.
 
 from __future__ import annotations
 
-from collections.abc import Hashable
+from collections.abc import Hashable, Iterable
+from functools import cache
 from typing import NamedTuple
 
 from mesa_rtd._validation import check_choice, check_real
@@ -145,10 +147,11 @@ class TDLearner:
         if discount == 0.0:
             traces.clear()
         else:
+            replacing = self.traces == "replacing"
             if self.state is not None:
-                traces.mark(self.state, self.action, self.traces == "replacing")
+                traces.mark(self.state, self.action, replacing)
             traces.fade(discount, self.trace_cutoff)
-            if self.traces == "replacing":
+            if replacing:
                 traces.discard(state, action)
         self.state = state
         self.action = action
@@ -165,29 +168,61 @@ class TDLearner:
         Returns:
             The (unweighted) TD or RTD error δ of this message.
         """
+        return self.receive_all(((feedback, weight),))
+
+    def receive_all(self, messages: Iterable[tuple[Feedback, float]]) -> float:
+        """Take several ``(feedback, weight)`` messages, exactly as :meth:`receive` one by one.
+
+        The activation hands an agent the messages of a step in one call: the same arithmetic
+        in the same order, without a call per message and hook the rule does not override.
+
+        Returns:
+            The δ of the last message (0.0 if there were none).
+        """
         value = self._value
         if value is None:
             # Every message of a step is measured against Q(s_t, a_t) as it was before learn().
             value = self._value = self.values.get(self.state, self.action)
-        next_value = self.next_value(feedback)
-        error = self.td_error(feedback.reward, next_value, value)
-        target = value + error
-        if target > self._high:
-            self._high = target
-        elif target < self._low:
-            self._low = target
-        self._slack += abs(feedback.reward)
-        rate = weight * self.step_size(error)
-        self._rate += rate
-        step = rate * error
-        self._current_step += step
-        if self._traces:
-            trace_error = self.trace_error(feedback, next_value, error)
-            if trace_error is not error:
-                step = weight * self.step_size(trace_error) * trace_error
-            self._trace_step += step
-        self._abs_error += weight * abs(error)
-        self._weight += weight
+        bootstrap, own_error, own_rate, own_trace_error = _overrides(type(self))
+        gamma, alpha = self.gamma, self.alpha
+        tracing = bool(self._traces)
+        low, high, slack = self._low, self._high, self._slack
+        rate_sum, current_sum, trace_sum = self._rate, self._current_step, self._trace_step
+        abs_sum, weight_sum = self._abs_error, self._weight
+        error = 0.0
+        for feedback, weight in messages:
+            reward = feedback[0]
+            if bootstrap == _BEST:
+                next_value = feedback[2]
+            elif bootstrap == _CHOSEN:
+                next_value = feedback[1]
+            else:
+                next_value = self.next_value(feedback)
+            if own_error:
+                error = self.td_error(reward, next_value, value)
+            else:
+                error = reward + gamma * next_value - value
+            target = value + error
+            if target > high:
+                high = target
+            elif target < low:
+                low = target
+            slack += abs(reward)
+            rate = weight * (self.step_size(error) if own_rate else alpha)
+            rate_sum += rate
+            step = rate * error
+            current_sum += step
+            if tracing:
+                if own_trace_error:
+                    trace_error = self.trace_error(feedback, next_value, error)
+                    if trace_error is not error:
+                        step = weight * self.step_size(trace_error) * trace_error
+                trace_sum += step
+            abs_sum += weight * abs(error)
+            weight_sum += weight
+        self._low, self._high, self._slack = low, high, slack
+        self._rate, self._current_step, self._trace_step = rate_sum, current_sum, trace_sum
+        self._abs_error, self._weight = abs_sum, weight_sum
         return error
 
     def learn(self) -> float:
@@ -197,12 +232,14 @@ class TDLearner:
             The influence-weighted mean |δ| of those messages (0 if there were none); also kept
             as :attr:`last_error`.
         """
-        if self._weight == 0.0:
+        weight = self._weight
+        if weight == 0.0:
             self.last_error = 0.0
             return 0.0
+        state, action, values, traces = self.state, self.action, self.values, self._traces
         current_step, trace_step = self._current_step, self._trace_step
         guarded = False
-        gain = self._rate * (1.0 + self._traces.get(self.state, self.action))
+        gain = self._rate * (1.0 + traces.get(state, action))
         if gain > 1.0:
             # Past a gain of 1 the step overshoots Q(s_t, a_t)'s targets, and repeated overshoots
             # grow without bound (alpha near 1 with several messages, or a pair revisited under
@@ -215,24 +252,28 @@ class TDLearner:
         # the range of what this episode can justify: the values held at its start and the
         # targets given since, widened by the |rewards| given since (a multi-step return
         # reaches that far). Values then grow by at most the rewards, never geometrically.
-        low, high = self._low - self._slack, self._high + self._slack
-        if trace_step != 0.0:
-            guarded |= self._traces.apply(self.values, trace_step, low, high)
-        value = self.values.get(self.state, self.action) + current_step
+        slack = self._slack
+        low, high = self._low - slack, self._high + slack
+        if trace_step != 0.0 and traces.apply(values, trace_step, low, high):
+            guarded = True
+        value = values.get(state, action) + current_step
         if value > high or value < low:
-            table_low, table_high = self.values.value_range()
+            table_low, table_high = values.value_range()
             low, high = min(low, table_low), max(high, table_high)
             if value > high or value < low:
                 value = high if value > high else low
                 guarded = True
-        self.values.set(self.state, self.action, value)
-        self.guard_steps += guarded
-        self.last_error = self._abs_error / self._weight
+        values.set(state, action, value)
+        if guarded:
+            self.guard_steps += 1
+        error = self.last_error = self._abs_error / weight
         self._reset_step()
-        return self.last_error
+        return error
 
     def _reset_step(self) -> None:
         self._value: float | None = None
+        # max Q(s_t, ·) before learn(), for rules that read it per message (Peng-Q(λ)).
+        self._state_best: float | None = None
         self._current_step = self._trace_step = self._abs_error = self._weight = self._rate = 0.0
 
     def _reset_range(self) -> None:
@@ -339,7 +380,35 @@ class PengQLambda(QLearning):
         return self.gamma * self.trace_decay
 
     def trace_error(self, feedback: Feedback, next_value: float, error: float) -> float:  # noqa: D102
-        return self.td_error(feedback.reward, next_value, self.values.best(self.state))
+        best = self._state_best
+        if best is None:
+            best = self._state_best = self.values.best(self.state)
+        return self.td_error(feedback.reward, next_value, best)
+
+
+_BEST, _CHOSEN, _HOOK = 0, 1, 2
+
+
+@cache
+def _overrides(rule: type[TDLearner]) -> tuple[int, bool, bool, bool]:
+    """How ``rule`` bootstraps and which of the error hooks it overrides.
+
+    :meth:`TDLearner.receive_all` calls only the overridden hooks and writes the base ones
+    inline: the hot path of a rule that changes one hook pays for that hook alone.
+    """
+    next_value = rule.next_value
+    if next_value is TDLearner.next_value:
+        bootstrap = _BEST
+    elif next_value is Sarsa.next_value:
+        bootstrap = _CHOSEN
+    else:
+        bootstrap = _HOOK
+    return (
+        bootstrap,
+        rule.td_error is not TDLearner.td_error,
+        rule.step_size is not TDLearner.step_size,
+        rule.trace_error is not TDLearner.trace_error,
+    )
 
 
 RULES: dict[str, type[TDLearner]] = {

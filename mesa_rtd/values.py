@@ -19,6 +19,10 @@ import numpy as np
 
 from mesa_rtd._validation import check_int, check_real
 
+# The reductions themselves: ndarray.max() and .min() go through a Python layer that costs more
+# than the reduction on the small tables of a hot path.
+_largest, _smallest = np.maximum.reduce, np.minimum.reduce
+
 
 def _pick_tie(n_ties: int, rng: np.random.Generator) -> int:
     """Index (ascending action order) of the tie to take; draws only if there is a choice."""
@@ -105,6 +109,8 @@ class DenseQTable:
         # Rows are a handful of actions: plain Python beats numpy's per-call overhead here.
         row = self.array[state].tolist()
         best = max(row)
+        if row.count(best) == 1:
+            return row.index(best)
         ties = [a for a, v in enumerate(row) if v == best]
         return ties[_pick_tie(len(ties), rng)]
 
@@ -302,16 +308,17 @@ class DenseTraces:
 
     def apply(self, values: DenseQTable, step: float, low: float, high: float) -> bool:  # noqa: D102
         array = values.array
-        moved = array + step * self.array
+        moved = self.array * step
+        moved += array
         if step > 0.0:
-            if moved.max() > high:
-                high = max(high, float(array.max()))
-                if moved.max() > high:
+            if _largest(moved, None) > high:
+                high = max(high, float(_largest(array, None)))
+                if _largest(moved, None) > high:
                     array[...] = np.where(moved > high, high, moved)
                     return True
-        elif moved.min() < low:
-            low = min(low, float(array.min()))
-            if moved.min() < low:
+        elif _smallest(moved, None) < low:
+            low = min(low, float(_smallest(array, None)))
+            if _smallest(moved, None) < low:
                 array[...] = np.where(moved < low, low, moved)
                 return True
         array[...] = moved

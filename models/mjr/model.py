@@ -312,11 +312,9 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
 
     def update_pose(self) -> tuple[float, float]:
         """Move the segments' space positions to the current headings; returns the tip."""
-        points = self.arm.points(self.headings)
         # One bulk write: assigning each agent's position bounds-checks every one, and these
         # joints are inside the world by construction.
-        self.space.agent_positions[:] = points[:-1]
-        self.tip = points[-1]
+        self.tip = self.arm.place(self.headings, self.space.agent_positions)
         return self.tip
 
     _update_pose = update_pose  # its former name

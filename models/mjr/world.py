@@ -16,6 +16,8 @@ import math
 from collections.abc import Sequence
 from typing import Any, Protocol
 
+import numpy as np
+
 from mesa_rtd.validation import check_int, check_real
 from models.mjr import physics
 from models.mjr.physics import COS, ROTATIONS, SIN, STEP_DEGREES, TURN, point_distance
@@ -127,6 +129,15 @@ class Arm:
         """The start of every link and the tip of the pose ``headings``."""
         self._kinematics(headings)
         return list(zip(self._xs, self._ys, strict=True))
+
+    def place(self, headings: Sequence[int], positions: np.ndarray) -> tuple[float, float]:
+        """Write the start of every link of the pose into ``positions`` (n × 2); return the tip."""
+        tip = self._kinematics(headings)
+        # A column at a time from the float lists: numpy converts those much faster than a
+        # list of point tuples, and this runs every step.
+        positions[:, 0] = self._xs[:-1]
+        positions[:, 1] = self._ys[:-1]
+        return tip
 
     def default_target(self) -> tuple[int, int]:
         """The cell about 0.7 of the reach from the pivot at bearing 45°.

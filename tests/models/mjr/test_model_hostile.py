@@ -155,7 +155,15 @@ class Watched:
         return checked
 
 
-AGENT_METHODS = ("choose", "perform", "feedback", "environment_feedback", "receive", "learn")
+AGENT_METHODS = (
+    "choose",
+    "perform",
+    "feedback",
+    "environment_feedback",
+    "receive",
+    "receive_all",
+    "learn",
+)
 
 
 @settings(max_examples=40, deadline=None)
