@@ -30,13 +30,17 @@ def _is_learner(node: Hashable) -> bool:
 
 
 def _receives_by_default(agent: CollectiveAgent) -> bool:
-    """Whether ``agent`` takes messages with the default hooks, so a step's can go in one call."""
-    hooks = ("receive", "feedback_weight")
+    """Whether ``agent`` takes messages with the default hooks, so a step's can go in one call.
+
+    A hook is overridden in a subclass or on the instance (a patched method is not a bound method
+    of the default function). Bound methods are compared, not ``vars(agent)``: reading an
+    instance's ``__dict__`` turns its attributes into a plain dict, and every attribute access
+    on the agent is slower from then on.
+    """
     return (
-        not any(name in vars(agent) for name in hooks)
-        and all(getattr(type(agent), name) is getattr(CollectiveAgent, name) for name in hooks)
-        and type(agent.learner).receive is TDLearner.receive
-        and "receive" not in vars(agent.learner)
+        getattr(agent.receive, "__func__", None) is CollectiveAgent.receive
+        and getattr(agent.feedback_weight, "__func__", None) is CollectiveAgent.feedback_weight
+        and getattr(agent.learner.receive, "__func__", None) is TDLearner.receive
     )
 
 

@@ -113,6 +113,8 @@ class TDLearner:
         self.last_error = 0.0
         self.guard_steps = 0
         self._reset_range()
+        # Which hooks this rule overrides, read once: receive_all calls only those.
+        self._hooks = _overrides(type(self))
 
     # ------------------------------------------------------------------ hooks
     def next_value(self, feedback: Feedback) -> float:
@@ -183,12 +185,11 @@ class TDLearner:
         if value is None:
             # Every message of a step is measured against Q(s_t, a_t) as it was before learn().
             value = self._value = self.values.get(self.state, self.action)
-        bootstrap, own_error, own_rate, own_trace_error = _overrides(type(self))
+        bootstrap, own_error, own_rate, own_trace_error = self._hooks
         gamma, alpha = self.gamma, self.alpha
         tracing = bool(self._traces)
-        low, high, slack = self._low, self._high, self._slack
-        rate_sum, current_sum, trace_sum = self._rate, self._current_step, self._trace_step
-        abs_sum, weight_sum = self._abs_error, self._weight
+        rate_sum, current_sum, trace_sum, abs_sum, weight_sum = self._step
+        low, high, slack = self._range
         error = 0.0
         for feedback, weight in messages:
             reward = feedback[0]
@@ -220,9 +221,9 @@ class TDLearner:
                 trace_sum += step
             abs_sum += weight * abs(error)
             weight_sum += weight
-        self._low, self._high, self._slack = low, high, slack
-        self._rate, self._current_step, self._trace_step = rate_sum, current_sum, trace_sum
-        self._abs_error, self._weight = abs_sum, weight_sum
+        # One store each: a step's sums and the range live in lists, not in eight attributes.
+        self._step = [rate_sum, current_sum, trace_sum, abs_sum, weight_sum]
+        self._range = [low, high, slack]
         return error
 
     def learn(self) -> float:
@@ -232,14 +233,13 @@ class TDLearner:
             The influence-weighted mean |δ| of those messages (0 if there were none); also kept
             as :attr:`last_error`.
         """
-        weight = self._weight
+        rate, current_step, trace_step, abs_error, weight = self._step
         if weight == 0.0:
             self.last_error = 0.0
             return 0.0
         state, action, values, traces = self.state, self.action, self.values, self._traces
-        current_step, trace_step = self._current_step, self._trace_step
         guarded = False
-        gain = self._rate * (1.0 + traces.get(state, action))
+        gain = rate * (1.0 + traces.get(state, action))
         if gain > 1.0:
             # Past a gain of 1 the step overshoots Q(s_t, a_t)'s targets, and repeated overshoots
             # grow without bound (alpha near 1 with several messages, or a pair revisited under
@@ -252,8 +252,8 @@ class TDLearner:
         # the range of what this episode can justify: the values held at its start and the
         # targets given since, widened by the |rewards| given since (a multi-step return
         # reaches that far). Values then grow by at most the rewards, never geometrically.
-        slack = self._slack
-        low, high = self._low - slack, self._high + slack
+        low, high, slack = self._range
+        low, high = low - slack, high + slack
         if trace_step != 0.0 and traces.apply(values, trace_step, low, high):
             guarded = True
         value = values.get(state, action) + current_step
@@ -266,7 +266,7 @@ class TDLearner:
         values.set(state, action, value)
         if guarded:
             self.guard_steps += 1
-        error = self.last_error = self._abs_error / weight
+        error = self.last_error = abs_error / weight
         self._reset_step()
         return error
 
@@ -274,21 +274,21 @@ class TDLearner:
         self._value: float | None = None
         # max Q(s_t, ·) before learn(), for rules that read it per message (Peng-Q(λ)).
         self._state_best: float | None = None
-        self._current_step = self._trace_step = self._abs_error = self._weight = self._rate = 0.0
+        # Σ rate, Σ current-pair step, Σ trace step, Σ w·|δ|, Σ w of the messages so far.
+        self._step = [0.0, 0.0, 0.0, 0.0, 0.0]
 
     def _reset_range(self) -> None:
         # The range learn() keeps values in: [low − slack, high + slack]. It starts at the
         # initial value; values the learner did not write (restored, set by hand) widen it
         # when a step would otherwise stop at it (values.value_range()).
-        self._low = self._high = float(getattr(self.values, "initial_value", 0.0))
-        self._slack = 0.0
+        initial = float(getattr(self.values, "initial_value", 0.0))
+        self._range = [initial, initial, 0.0]
 
     def end_episode(self) -> None:
         """Forget the traces and the current pair: the next episode starts afresh."""
         # Every value is now inside this episode's range, the next episode's starting range.
-        self._low -= self._slack
-        self._high += self._slack
-        self._slack = 0.0
+        low, high, slack = self._range
+        self._range = [low - slack, high + slack, 0.0]
         self._traces.clear()
         self.state = None
         self.action = None
