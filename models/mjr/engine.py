@@ -40,12 +40,16 @@ tie-break and random target matches; the generator's state after a run equals th
 
 Supported: every algorithm in :data:`~models.mjr.model.ALGORITHMS`, every rule as
 ``joint_rule``, accumulating and replacing traces, ε-greedy, ``max_influence_distance``, the
-default, an explicit or a random target, the state encoders and rewards of
-:mod:`models.mjr.physics` (today :class:`~models.mjr.world.LinkOrientation` and
-:class:`~models.mjr.world.GrandPrixReward` with any ``grand_prix`` and ``scale``), and every
-numeric parameter of the model. JAL's sparse joint table is a numba typed dict keyed by the
-joint state packed base ``n_states`` into two int64 words, so arms up to
-:data:`MAX_JOINT_SEGMENTS` segments fit. Anything else (softmax, a custom state encoder or
+default, an explicit or a random target, a straight or a random start pose, ``grid_size`` or
+``cell_size``, the state encoders and rewards of :mod:`models.mjr.physics` by name or as the
+objects of :mod:`models.mjr.world` (:class:`~models.mjr.world.LinkOrientation`,
+:class:`~models.mjr.world.Pose`, :class:`~models.mjr.world.TargetRelative`;
+:class:`~models.mjr.world.GrandPrixReward`, :class:`~models.mjr.world.SparseReward`,
+:class:`~models.mjr.world.StepCostReward`, with any numbers), and every numeric parameter of
+the model. JAL's sparse joint table is a numba typed dict keyed by the joint state packed base
+``n_states`` into two int64 words, so arms up to :data:`MAX_JOINT_SEGMENTS` segments fit with
+link orientation (72 states), 11 with target-relative states and 9 with pose states on a
+20 × 20 grid (fewer on finer grids). Anything else (softmax, a custom state encoder or
 reward, ``segment_class``, ``learner_class``, ``segment_reporters``, a seed that is not an
 integer) raises ``ValueError`` naming the parameter: use the Mesa model for those.
 
@@ -87,7 +91,14 @@ from models.mjr.physics import (
     STEP_DEGREES,
     TURN,
 )
-from models.mjr.world import GrandPrixReward, LinkOrientation
+from models.mjr.world import (
+    GrandPrixReward,
+    LinkOrientation,
+    Pose,
+    SparseReward,
+    StepCostReward,
+    TargetRelative,
+)
 
 __all__ = [
     "COMPILED_PHYSICS",
@@ -121,8 +132,10 @@ COMPILED_PHYSICS = _compile(
     physics,
     (
         "point_distance", "forward_kinematics", "tip_position", "rotate", "turn_link",
-        "rotate_all", "cell_of", "draw_target", "link_orientation", "encode_state",
-        "grand_prix_reward", "step_reward", "is_deadlock",
+        "rotate_all", "cell_of", "random_pose", "draw_pose", "draw_target", "pivot_frame",
+        "link_orientation", "pose_state", "bearing_sector", "target_relative_state",
+        "encode_state", "grand_prix_reward", "sparse_reward", "step_cost_reward", "step_reward",
+        "is_deadlock",
     ),
 )  # fmt: skip
 point_distance = COMPILED_PHYSICS.point_distance
@@ -132,7 +145,9 @@ rotate = COMPILED_PHYSICS.rotate
 rotate_all = COMPILED_PHYSICS.rotate_all
 turn_link = COMPILED_PHYSICS.turn_link
 cell_of = COMPILED_PHYSICS.cell_of
+draw_pose = COMPILED_PHYSICS.draw_pose
 draw_target = COMPILED_PHYSICS.draw_target
+pivot_frame = COMPILED_PHYSICS.pivot_frame
 encode_state = COMPILED_PHYSICS.encode_state
 step_reward = COMPILED_PHYSICS.step_reward
 is_deadlock = COMPILED_PHYSICS.is_deadlock
@@ -174,8 +189,8 @@ _COMPILED_RULES = {
     PengQLambda: (False, _TRACES, True),
 }
 #: The codes physics.encode_state and physics.step_reward take, by encoder and reward class.
-_ENCODERS = {LinkOrientation: LinkOrientation.code}
-_REWARDS = {GrandPrixReward: GrandPrixReward.code}
+_ENCODERS = {cls: cls.code for cls in (LinkOrientation, Pose, TargetRelative)}
+_REWARDS = {cls: cls.code for cls in (GrandPrixReward, SparseReward, StepCostReward)}
 
 #: The kernel's per-episode outputs: integer and float columns of EPISODE_COLUMNS.
 _INT_COLUMNS = ("Steps", "Success", "Deadlock", "GuardSteps")
@@ -211,8 +226,9 @@ Params = namedtuple(
         "joint", "simultaneous", "split_reward", "max_distance", "sarsa_style", "trace_mode",
         "peng", "replacing", "alpha", "gamma", "trace_decay", "epsilon", "n_states",
         "states_per_word", "encoder", "reward", "base_x", "base_y", "segment_length",
-        "cell_size", "turn", "random_target", "target_c", "target_r", "max_episode_steps",
-        "max_episodes", "use_limit", "limit", "window", "cutoff",
+        "cell_size", "grid_size", "turn", "random_target", "random_pose", "target_c",
+        "target_r", "max_episode_steps", "max_episodes", "use_limit", "limit", "window",
+        "cutoff",
     ],
 )  # fmt: skip
 #: The tables of a run: the initial pose, influence weights by distance, cos and sin of the
@@ -388,6 +404,25 @@ def _grow(ints, floats, n):
     return bigger_i, bigger_f
 
 
+# ------------------------------------------------------------ states that need the geometry
+@_cached()
+def _state_at(p, headings, index, cos_t, sin_t, target_x, target_y):
+    """``Segment.observe`` by an encoder that needs the segment's pivot (not link orientation).
+
+    Called, not inlined, and only for those encoders: link orientation, called for every
+    segment every step, keeps today's code, while this function's array arguments cost
+    reference counting and its body, inlined at each of its call sites, made the kernel slower
+    for every encoder (JAL about 7% at 4 segments).
+    """
+    pivot_x, pivot_y, cos_h, sin_h = pivot_frame(
+        headings, index, p.base_x, p.base_y, p.segment_length, cos_t, sin_t
+    )
+    return encode_state(
+        p.encoder, headings, index, pivot_x, pivot_y, cos_h, sin_h, target_x, target_y,
+        p.cell_size, p.grid_size, p.segment_length,
+    )  # fmt: skip
+
+
 # ----------------------------------------------------------- the joint learner (SparseQTable)
 @njit(cache=True, inline="always")
 def _joint_key(p, headings):
@@ -402,6 +437,23 @@ def _joint_key(p, headings):
     high = 0
     for m in range(k - 1, p.states_per_word - 1, -1):
         high = high * p.n_states + encode_state(p.encoder, headings, m)
+    return (high, low)
+
+
+@_cached()
+def _joint_key_at(p, headings, cos_t, sin_t, target_x, target_y):
+    """:func:`_joint_key` by an encoder that needs the members' pivots (:func:`_state_at`).
+
+    The same packing written apart and called, not inlined: with the tables as arguments and
+    this branch in it, link orientation's key cost JAL about a tenth of its speed.
+    """
+    k = headings.shape[0] - 1
+    low = 0
+    for m in range(min(k, p.states_per_word) - 1, -1, -1):
+        low = low * p.n_states + _state_at(p, headings, m, cos_t, sin_t, target_x, target_y)
+    high = 0
+    for m in range(k - 1, p.states_per_word - 1, -1):
+        high = high * p.n_states + _state_at(p, headings, m, cos_t, sin_t, target_x, target_y)
     return (high, low)
 
 
@@ -612,7 +664,8 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
     every use, while an array argument is borrowed, which made a step half as fast again.
 
     Returns ``(status, n_episodes, ints, floats, q, rows)``: status 0, or 1 where the model
-    raises "could not draw a random target"; the per-episode integer and float columns; the
+    raises "could not draw a random target", 2 where it raises "could not draw a random start
+    pose"; the per-episode integer and float columns; the
     dense Q-tables (learner, state, action); the joint learner's rows.
     """
     n_segments = initial_headings.shape[0]
@@ -648,13 +701,18 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
     max_episodes = p.max_episodes
     episode = 1
     while True:
-        # _start_episode
-        headings[:] = initial_headings
-        tip_x, tip_y = tip_position(headings, p.base_x, p.base_y, p.segment_length, cos_t, sin_t)
+        # _start_episode: the target first, since a random start pose avoids its cell.
         if p.random_target and episode > 1:
             ok, target_c, target_r = _draw(rng, p, initial_headings, cos_t, sin_t, xs, ys)
             if not ok:
                 return 1, episode - 1, ints, floats, q, rows
+        headings[:] = initial_headings
+        if p.random_pose and not draw_pose(
+            rng, headings, p.base_x, p.base_y, p.segment_length, p.cell_size, target_c,
+            target_r, cos_t, sin_t, p.turn,
+        ):  # fmt: skip
+            return 2, episode - 1, ints, floats, q, rows
+        tip_x, tip_y = tip_position(headings, p.base_x, p.base_y, p.segment_length, cos_t, sin_t)
         center_x = (target_c + 0.5) * p.cell_size
         center_y = (target_r + 0.5) * p.cell_size
         final_distance = point_distance(tip_x, tip_y, center_x, center_y)
@@ -678,7 +736,10 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
             previous_distance = final_distance
             if p.joint:
                 # JointAgent.act(): one ε-greedy composite action, each member's share performed.
-                key = _joint_key(p, headings)
+                if p.encoder == LINK_ORIENTATION:
+                    key = _joint_key(p, headings)
+                else:
+                    key = _joint_key_at(p, headings, cos_t, sin_t, center_x, center_y)
                 if rng.random() < p.epsilon:
                     a = rng.integers(0, n_joint)
                     greedy = _sparse_get(rows, key, a) == _sparse_best(rows, key, n_joint)
@@ -703,7 +764,10 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
                 # EpsilonGreedy.select, TDLearner.start with DenseTraces, _reset_step, perform.
                 if p.simultaneous:
                     for j in range(n_acting):  # every segment observes before any acts
-                        turns[j] = encode_state(p.encoder, headings, j)
+                        if p.encoder == LINK_ORIENTATION:
+                            turns[j] = encode_state(p.encoder, headings, j)
+                        else:
+                            turns[j] = _state_at(p, headings, j, cos_t, sin_t, center_x, center_y)
                 # A sequential arm whose segments see only the link they rotate (link
                 # orientation) turns the links lazily: link j + 1 catches up with the turns of
                 # the segments before j just before segment j observes it, and each link takes
@@ -717,7 +781,12 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
                         if heading >= p.turn:
                             heading -= p.turn
                         headings[j + 1] = heading
-                    s = turns[j] if p.simultaneous else encode_state(p.encoder, headings, j)
+                    if p.simultaneous:
+                        s = turns[j]
+                    elif lazy:
+                        s = encode_state(p.encoder, headings, j)
+                    else:  # the links before j hold this step's turns already (rotate below)
+                        s = _state_at(p, headings, j, cos_t, sin_t, center_x, center_y)
                     best = q[j, s, 0]
                     for b in range(1, N_ACTIONS):
                         if q[j, s, b] > best:
@@ -801,7 +870,10 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
                 action = pair[2]
                 next_value = 0.0
                 if not reached:
-                    after = _joint_key(p, headings)
+                    if p.encoder == LINK_ORIENTATION:
+                        after = _joint_key(p, headings)
+                    else:
+                        after = _joint_key_at(p, headings, cos_t, sin_t, center_x, center_y)
                     next_value = _sparse_best(rows, after, n_joint)
                     if p.sarsa_style:
                         mean = _sparse_mean(rows, after, n_joint)
@@ -851,7 +923,10 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
                         # environment_feedback(share, reached), weight influence_decay ** 0
                         next_value = 0.0
                         if not reached:
-                            after = encode_state(p.encoder, headings, j)
+                            if p.encoder == LINK_ORIENTATION:
+                                after = encode_state(p.encoder, headings, j)
+                            else:
+                                after = _state_at(p, headings, j, cos_t, sin_t, center_x, center_y)
                             next_value = q[j, after, 0]
                             for b in range(1, N_ACTIONS):
                                 if q[j, after, b] > next_value:
@@ -1001,12 +1076,13 @@ def _rule_of(model: MultiJointRobot) -> tuple[bool, int, bool]:
 def _check_supported(params: dict[str, Any], model: MultiJointRobot) -> None:
     if model.policy_name != "epsilon-greedy":
         raise _refuse("policy", model.policy_name, "only 'epsilon-greedy' is compiled")
-    encoder = params.get("state_encoder")
-    if encoder is not None and type(encoder) not in _ENCODERS:
+    # By name or as an object, the model holds the encoder and reward it runs.
+    encoder = model.state_encoder
+    if type(encoder) not in _ENCODERS:
         names = ", ".join(cls.__name__ for cls in _ENCODERS)
         raise _refuse("state_encoder", encoder, f"only {names} are compiled")
-    reward = params.get("reward")
-    if reward is not None and type(reward) not in _REWARDS:
+    reward = model.reward_function
+    if type(reward) not in _REWARDS:
         names = ", ".join(cls.__name__ for cls in _REWARDS)
         raise _refuse("reward", reward, f"only {names} are compiled")
     if model.segment_class is not Segment:
@@ -1021,14 +1097,15 @@ def _check_supported(params: dict[str, Any], model: MultiJointRobot) -> None:
         compiled = sorted(name for name, cls in RULES.items() if cls in _COMPILED_RULES)
         parameter, value = ("algorithm", model.algorithm) if spec.rule else ("joint_rule", rule)
         raise _refuse(parameter, value, f"compiled rules are {compiled}")
-    if spec.wiring.joint and model.n_segments > MAX_JOINT_SEGMENTS:
+    # A joint state is packed into two int64 words: 2 · states_per_word members at most.
+    most = 2 * _states_per_word(encoder.n_states) + 1
+    if spec.wiring.joint and model.n_segments > most:
         raise _refuse(
             "n_segments",
             model.n_segments,
-            f"the engine packs a joint state for at most {MAX_JOINT_SEGMENTS} segments",
+            f"the engine packs a joint state of {encoder.n_states:,}-state segments for at most "
+            f"{most} segments",
         )
-    if model.state_encoder.n_states != TURN:
-        raise _refuse("state_encoder", model.state_encoder, f"the engine packs {TURN} states")
 
 
 def check_supported(**model_params: Any) -> None:
@@ -1091,8 +1168,10 @@ def _params(model: MultiJointRobot) -> Params:
         base_y=float(model.base[1]),
         segment_length=model.segment_length,
         cell_size=model.grid.cell_size,
+        grid_size=model.grid.grid_size,
         turn=TURN,
         random_target=model.random_target,
+        random_pose=model.random_pose,
         target_c=0 if model.random_target else model.target[0],
         target_r=0 if model.random_target else model.target[1],
         max_episode_steps=model.max_episode_steps,
@@ -1130,8 +1209,10 @@ def run_compiled(rng: int, **model_params: Any) -> EngineResult:
     p = _params(model)
     generator = np.random.default_rng(seed)
     status, n_episodes, ints, floats, q, rows = _run(generator, p, *_tables(model))
-    if status:
+    if status == 1:
         raise RuntimeError("could not draw a random target away from the start cell")
+    if status:
+        raise RuntimeError("could not draw a random start pose outside the target cell")
     ints, floats = ints[:n_episodes], floats[:n_episodes]
     columns = {"Episode": np.arange(1, n_episodes + 1, dtype=np.int64)}
     for k, name in enumerate(_INT_COLUMNS):

@@ -41,10 +41,14 @@ from models.mjr.policy_files import PolicyFiles
 from models.mjr.world import (
     DEFAULT_TARGET_BEARING,
     DEFAULT_TARGET_REACH,
+    REWARD_NAMES,
     ROOT_HEADING,
+    STATE_ENCODER_NAMES,
     Arm,
     GrandPrixReward,
     LinkOrientation,
+    Pose,
+    cells_per_side,
 )
 
 #: Most segments a JAL arm may have: its 3^(n − 1) composite actions must fit in an int64.
@@ -54,15 +58,26 @@ MAX_JOINT_SEGMENTS = 40
 MAX_SEGMENTS = 1000
 #: Most target cells per side.
 MAX_GRID_SIZE = 1_000_000
+#: Target cells per side when neither ``grid_size`` nor ``cell_size`` is given.
+DEFAULT_GRID_SIZE = 20
+#: Most Q-values the dense tables of one arm may hold together (all acting segments'
+#: n_states × 3): 2^27 float64 values, 1 GiB; their traces take as much again. A pose state
+#: over a fine grid of a long arm reaches it (cell_size=0.05 at 12 segments: 4.4 GiB).
+MAX_TABLE_VALUES = 2**27
+#: Start poses of an episode.
+INITIAL_POSES = ("straight", "random")
 #: Longest deadlock window (the engine keeps that many tips).
 MAX_DEADLOCK_WINDOW = 1_000_000
 #: Largest count a compiled engine holds.
 MAX_INT64 = 2**63 - 1
 
 __all__ = [
+    "DEFAULT_GRID_SIZE",
     "DEFAULT_TARGET_BEARING",
     "DEFAULT_TARGET_REACH",
+    "INITIAL_POSES",
     "MAX_JOINT_SEGMENTS",
+    "MAX_TABLE_VALUES",
     "ROOT_HEADING",
     "MultiJointRobot",
 ]
@@ -76,7 +91,7 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
     ``2 (n_segments + 0.5) segment_length``; every other segment turns about the joint where it
     starts. The reach is the distance from the root's pivot (the end of the root link) to the
     straightened tip, ``(n_segments − 1) segment_length``. The world is divided into
-    ``grid_size`` × ``grid_size`` target cells.
+    ``grid_size`` × ``grid_size`` target cells, or into cells of ``cell_size`` segment lengths.
 
     Args:
         n_segments: All segments, root R and terminal T included (≥ 2); n_segments − 1 of them
@@ -90,7 +105,8 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
         epsilon: Exploration rate of ε-greedy, in [0, 1].
         target: ``None`` for the default cell (about 0.7 of the reach, bearing 45°), a
             ``(column, row)`` cell, or ``"random"`` for a new reachable cell each episode.
-        grid_size: Target cells per side of the world (≥ 2).
+        grid_size: Target cells per side of the world (≥ 2); ``None``: 20, or as many as
+            ``cell_size`` needs. Giving both ``grid_size`` and ``cell_size`` is refused.
         segment_length: Length of each segment (> 0).
         max_episode_steps: Steps before an episode times out (the paper: 1000).
         max_episodes: Episodes before learning stops.
@@ -104,8 +120,26 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
         traces: ``"accumulating"`` or ``"replacing"`` eligibility traces.
         policy: ``"epsilon-greedy"`` or ``"softmax"``.
         temperature: Softmax temperature (> 0).
-        state_encoder: A segment's state (default :class:`~models.mjr.world.LinkOrientation`).
-        reward: The step reward (default :class:`~models.mjr.world.GrandPrixReward`).
+        state_encoder: A segment's state: ``"link-orientation"`` (the default,
+            :class:`~models.mjr.world.LinkOrientation`), ``"pose"`` (its pivot's grid cell and
+            its link's orientation, :class:`~models.mjr.world.Pose`), ``"target-relative"``
+            (its link's orientation and the target's bearing and distance from its pivot,
+            :class:`~models.mjr.world.TargetRelative`), or an encoder object. The dense
+            tables of all segments may hold at most :data:`MAX_TABLE_VALUES` values.
+        reward: The step reward: ``"distance"`` (the default,
+            :class:`~models.mjr.world.GrandPrixReward`: the distance decrease plus 10 on
+            arrival), ``"sparse"`` (10 on arrival, else 0,
+            :class:`~models.mjr.world.SparseReward`), ``"step-cost"`` (10 on arrival, else −1,
+            :class:`~models.mjr.world.StepCostReward`), or a reward object.
+        cell_size: The target cell's side in segment lengths, the same at every
+            ``n_segments``: the grid is then ``ceil((2 n_segments + 1) / cell_size)`` cells
+            per side from the world's corner (:func:`~models.mjr.world.cells_per_side`), at
+            least 2 and at most 1,000,000. ``None``: ``grid_size`` cells per side.
+        initial_pose: ``"straight"`` (every episode starts straight up) or ``"random"``:
+            each episode starts from a pose drawn from ``model.rng``, every acting segment's
+            angle uniform over the 72 headings, drawn again while the tip lies in the target
+            cell (after the episode's target is drawn). ``restart_episode`` keeps the
+            episode's pose.
         deadlock_window: A timed-out episode is a deadlock if over its last this-many steps the
             tip stayed within one cell size of where it was on average.
         segment_reporters: Also collect each segment's mean |RTD error| per episode (agent
@@ -127,7 +161,7 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
         influence_decay: float = 0.6,
         epsilon: float = 0.1,
         target: Sequence[int] | str | None = None,
-        grid_size: int = 20,
+        grid_size: int | None = None,
         segment_length: float = 1.0,
         max_episode_steps: int = 1000,
         max_episodes: int = 500,
@@ -145,6 +179,8 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
         segment_reporters: bool = False,
         segment_class: type[Segment] = Segment,
         learner_class: type[TDLearner] | None = None,
+        cell_size: float | None = None,
+        initial_pose: str = "straight",
     ) -> None:
         # Every argument is checked before anything is built.
         self.n_segments = check_int("n_segments", n_segments, low=2, high=MAX_SEGMENTS)
@@ -162,7 +198,7 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
         self.trace_decay = check_real("trace_decay", trace_decay, **unit)
         self.influence_decay = check_influence_decay(influence_decay)
         self.epsilon = check_real("epsilon", epsilon, **unit)
-        self.grid_size = check_int("grid_size", grid_size, low=2, high=MAX_GRID_SIZE)
+        self.cell_size, self.grid_size = _check_grid(self.n_segments, grid_size, cell_size)
         # Bounded so that the world's coordinates stay far from overflow.
         self.segment_length = check_real(
             "segment_length", segment_length, low=0.0, high=1e6, low_open=True
@@ -200,14 +236,31 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
             )
         self.segment_class = segment_class
         self.learner_class = learner_class
-        self.state_encoder = LinkOrientation() if state_encoder is None else state_encoder
-        self.reward_function = GrandPrixReward() if reward is None else reward
+        self.initial_pose = check_choice("initial_pose", initial_pose, INITIAL_POSES)
+        self.random_pose = self.initial_pose == "random"
+        #: The names the encoder and reward were given by (None for an object).
+        self.state_encoder_name = _name("state_encoder", state_encoder, STATE_ENCODER_NAMES)
+        self.reward_name = _name("reward", reward, REWARD_NAMES)
+        if self.state_encoder_name is not None:
+            self.state_encoder = STATE_ENCODER_NAMES[state_encoder](self.grid_size)
+        else:
+            self.state_encoder = LinkOrientation() if state_encoder is None else state_encoder
+        if self.reward_name is not None:
+            self.reward_function = REWARD_NAMES[reward]()
+        else:
+            self.reward_function = GrandPrixReward() if reward is None else reward
         if not callable(self.state_encoder) or not hasattr(self.state_encoder, "n_states"):
             raise TypeError("state_encoder must be callable as (model, index) and have n_states")
         if not callable(self.reward_function):
             raise TypeError("reward must be callable as (previous_distance, distance, reached)")
+        if isinstance(self.state_encoder, Pose) and self.state_encoder.grid_size != self.grid_size:
+            raise ValueError(
+                f"state_encoder={self.state_encoder!r} is for another grid: this arm has "
+                f"{self.grid_size} cells per side (state_encoder='pose' builds the right one)"
+            )
+        self._check_table_size()
 
-        self.arm = arm = Arm(self.n_segments, self.segment_length, self.grid_size)
+        self.arm = arm = Arm(self.n_segments, self.segment_length, self.grid_size, self.cell_size)
         self.reach, self.world_size, self.grid = arm.reach, arm.world_size, arm.grid
         self.base, self.pivot = arm.base, arm.pivot
         self.random_target = isinstance(target, str) and target == "random"
@@ -233,7 +286,7 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
         self._build_learners()
         self.tip_trail: deque[tuple[float, float]] = deque(maxlen=max(self.deadlock_window, 50))
         self.target = fixed_target if fixed_target is not None else arm.draw_target(self.rng)
-        self._start_episode(1, new_target=False)
+        self._start_episode(1, new_target=False, new_pose=True)
 
         reporters = {
             column: [episode_value, [self, name]] for column, name in EPISODE_COLUMNS.items()
@@ -242,6 +295,21 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
         self.datacollector = mesa.DataCollector(
             model_reporters=reporters, agent_reporters=agent_reporters
         )
+
+    def _check_table_size(self) -> None:
+        """Refuse dense tables beyond :data:`MAX_TABLE_VALUES` (JAL's table is sparse)."""
+        if self.algorithm_spec.wiring.joint:
+            return
+        n_states = self.state_encoder.n_states
+        values = n_states * N_ACTIONS * (self.n_segments - 1)
+        if values > MAX_TABLE_VALUES:
+            raise ValueError(
+                f"state_encoder={self.state_encoder_name or self.state_encoder!r}: "
+                f"{self.n_segments - 1} dense Q-tables of {n_states:,} states × {N_ACTIONS} "
+                f"actions would take {values * 8 / 2**30:.1f} GiB, more than the "
+                f"{MAX_TABLE_VALUES * 8 / 2**30:g} GiB bound; use coarser cells (grid_size, "
+                "cell_size) or fewer segments"
+            )
 
     def _build_learners(self) -> None:
         spec = self.algorithm_spec
@@ -344,11 +412,18 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
         return self.grid.cell_of(*self.tip) == self.target
 
     # -------------------------------------------------------------- episodes
-    def _start_episode(self, number: int, new_target: bool = True) -> None:
-        self.headings[:] = self.arm.initial_headings
-        self.update_pose()
+    def _start_episode(self, number: int, new_target: bool = True, new_pose: bool = True) -> None:
+        # The target first: a random start pose must keep its tip out of the target cell.
         if self.random_target and new_target:
             self.target = self.arm.draw_target(self.rng)
+        if new_pose:
+            self.episode_headings = (
+                self.arm.draw_pose(self.rng, self.target)
+                if self.random_pose
+                else self.arm.initial_headings
+            )
+        self.headings[:] = self.episode_headings
+        self.update_pose()
         self.episode = EpisodeStats(episode=number)
         self.episode.final_distance = self.distance_to_target()
         self._episode_start_tip = self.tip
@@ -427,11 +502,57 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
         self.greedy = bool(greedy)
 
     def restart_episode(self) -> None:
-        """Start the current episode over from the initial pose (traces cleared, same target)."""
+        """Start the current episode over from its initial pose (traces cleared, same target).
+
+        With ``initial_pose="random"`` that is the pose the episode started from.
+        """
         self.activation.end_episode()
-        self._start_episode(self.episode.episode, new_target=False)
+        self._start_episode(self.episode.episode, new_target=False, new_pose=False)
 
     @property
     def learners(self) -> list:
         """The learning agents, root first."""
         return list(self.activation.acting_order())
+
+
+def _name(parameter: str, value: Any, names: dict[str, Any]) -> str | None:
+    """``value`` if it is one of ``names``; ``None`` for ``None`` or an object; else refused."""
+    if isinstance(value, str):
+        if value not in names:
+            raise ValueError(
+                f"{parameter} must be one of {', '.join(map(repr, names))} or an object; "
+                f"got {value!r}"
+            )
+        return value
+    return None
+
+
+def _check_grid(n_segments: int, grid_size: Any, cell_size: Any) -> tuple[float | None, int]:
+    """``(cell_size, grid_size)`` after checking them: the grid's cells per side either way.
+
+    Raises:
+        ValueError: Naming ``grid_size`` or ``cell_size``; both given is refused, since the
+            two would set the same grid (and a sweep crossing them would run duplicates).
+    """
+    if cell_size is None:
+        size = DEFAULT_GRID_SIZE if grid_size is None else grid_size
+        return None, check_int("grid_size", size, low=2, high=MAX_GRID_SIZE)
+    if grid_size is not None:
+        raise ValueError(
+            f"grid_size={grid_size!r} and cell_size={cell_size!r} both set the target grid; "
+            "give only one of them"
+        )
+    cell_size = check_real("cell_size", cell_size, low=0.0, low_open=True)
+    side = 2 * n_segments + 1  # the world's side in segment lengths
+    if side / cell_size > MAX_GRID_SIZE:
+        raise ValueError(
+            f"cell_size={cell_size!r} would make more than {MAX_GRID_SIZE:,} cells per side "
+            f"of the {n_segments}-segment arm's world; it must be at least {side / MAX_GRID_SIZE:g}"
+        )
+    count = cells_per_side(n_segments, cell_size)
+    if count < 2:
+        raise ValueError(
+            f"cell_size={cell_size!r} leaves the {n_segments}-segment arm's world (side {side} "
+            f"segment lengths) fewer than 2 cells per side; it must be below {side}"
+        )
+    return cell_size, count

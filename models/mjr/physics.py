@@ -35,11 +35,28 @@ COS = tuple(math.cos(math.radians(k * STEP_DEGREES)) for k in range(TURN))
 SIN = tuple(math.sin(math.radians(k * STEP_DEGREES)) for k in range(TURN))
 
 #: State encoder name → code of :func:`encode_state`.
-STATE_ENCODERS = {"link-orientation": 0}
+STATE_ENCODERS = {"link-orientation": 0, "pose": 1, "target-relative": 2}
 #: Reward name → code of :func:`step_reward`.
-REWARDS = {"grand-prix": 0}
+REWARDS = {"distance": 0, "sparse": 1, "step-cost": 2}
 LINK_ORIENTATION = STATE_ENCODERS["link-orientation"]
-GRAND_PRIX = REWARDS["grand-prix"]
+POSE = STATE_ENCODERS["pose"]
+TARGET_RELATIVE = STATE_ENCODERS["target-relative"]
+DISTANCE = REWARDS["distance"]
+SPARSE = REWARDS["sparse"]
+STEP_COST = REWARDS["step-cost"]
+#: The distance reward's former code name (it pays a grand prix too).
+GRAND_PRIX = DISTANCE
+
+#: Bearing sectors of :func:`target_relative_state`: 45° each, counter-clockwise from the
+#: heading of the segment's link.
+BEARING_SECTORS = 8
+#: Upper edges of :func:`target_relative_state`'s distance bins, in units of the segment's own
+#: reach (the length of the links it turns); the last bin is open.
+DISTANCE_EDGES = (0.25, 0.5, 0.75, 1.0, 1.25)
+#: Distance bins of :func:`target_relative_state`.
+DISTANCE_BINS = len(DISTANCE_EDGES) + 1
+#: States of :func:`target_relative_state`.
+TARGET_RELATIVE_STATES = TURN * BEARING_SECTORS * DISTANCE_BINS
 
 
 # ------------------------------------------------------------------------------- geometry
@@ -216,6 +233,47 @@ def pose_reaches(
     return False
 
 
+def random_pose(rng: Any, headings: Any, turn: int) -> None:
+    """Every acting segment's relative angle drawn uniformly from the ``turn`` headings.
+
+    One ``rng.integers(0, turn, size=len(headings) − 1)`` call; ``headings[0]`` (the fixed
+    root link) is kept and link ``m + 1`` turns by the ``m``-th draw from link ``m``.
+    """
+    turns = rng.integers(0, turn, size=len(headings) - 1)
+    for m in range(len(headings) - 1):
+        headings[m + 1] = (headings[m] + turns[m]) % turn
+
+
+def draw_pose(
+    rng: Any,
+    headings: Any,
+    base_x: float,
+    base_y: float,
+    segment_length: float,
+    cell_size: float,
+    target_column: int,
+    target_row: int,
+    cos_t: Any,
+    sin_t: Any,
+    turn: int,
+) -> bool:
+    """A random start pose (:func:`random_pose`, in place) whose tip is not in the target cell.
+
+    An episode that starts at the goal teaches nothing, so such a pose is drawn again; at most
+    1000 tries. ``headings[0]`` must hold the root link's heading.
+
+    Returns:
+        Whether a pose outside the target cell was found.
+    """
+    for _ in range(1000):
+        random_pose(rng, headings, turn)
+        x, y = tip_position(headings, base_x, base_y, segment_length, cos_t, sin_t)
+        c, r = cell_of(x, y, cell_size)
+        if c != target_column or r != target_row:
+            return True
+    return False
+
+
 def draw_target(
     rng: Any,
     initial_headings: Any,
@@ -243,9 +301,7 @@ def draw_target(
     start_c, start_r = cell_of(x, y, cell_size)
     headings = initial_headings.copy()
     for _ in range(1000):
-        turns = rng.integers(0, turn, size=len(headings) - 1)
-        for m in range(len(headings) - 1):
-            headings[m + 1] = (headings[m] + turns[m]) % turn
+        random_pose(rng, headings, turn)
         x, y = forward_kinematics(headings, base_x, base_y, segment_length, cos_t, sin_t, xs, ys)
         c, r = cell_of(x, y, cell_size)
         if c != start_c or r != start_r:
@@ -254,15 +310,145 @@ def draw_target(
 
 
 # --------------------------------------------------------------------- states and rewards
+def pivot_frame(
+    headings: Any,
+    index: int,
+    base_x: float,
+    base_y: float,
+    segment_length: float,
+    cos_t: Any,
+    sin_t: Any,
+) -> tuple[float, float, float, float]:
+    """Where segment ``index`` turns, and which way its link points.
+
+    The pivot is the joint the segment turns the following links about: the end of link
+    ``index`` (the root's pivot is the end of the fixed root link). It is summed link by link
+    as :func:`forward_kinematics` does, so it is that function's joint ``index + 1`` bit for bit.
+
+    Returns:
+        ``(pivot_x, pivot_y, cos_h, sin_h)``, with ``h`` the heading of link ``index + 1``, the
+        link the segment rotates.
+    """
+    x = base_x
+    y = base_y
+    for k in range(index + 1):
+        x += segment_length * cos_t[headings[k]]
+        y += segment_length * sin_t[headings[k]]
+    heading = headings[index + 1]
+    return x, y, cos_t[heading], sin_t[heading]
+
+
 def link_orientation(headings: Any, index: int) -> int:
     """A segment's state: the absolute heading of the link it rotates (the next one)."""
     return headings[index + 1]
 
 
-def encode_state(code: int, headings: Any, index: int) -> int:
-    """The state of the segment at chain position ``index`` by encoder ``code``."""
+def pose_state(
+    headings: Any, index: int, pivot_x: float, pivot_y: float, cell_size: float, grid_size: int
+) -> int:
+    """A segment's state: the grid cell of its pivot and the orientation of its link.
+
+    ``(row · grid_size + column) · TURN + orientation``, the cell being :func:`cell_of` the
+    pivot (:func:`pivot_frame`): what an agent on a RepastJ grid would know of itself. States
+    lie in ``[0, grid_size² · TURN)``; the pivot is always inside the world, whose cells are
+    ``0 … grid_size − 1`` on each axis.
+    """
+    column, row = cell_of(pivot_x, pivot_y, cell_size)
+    return (row * grid_size + column) * TURN + headings[index + 1]
+
+
+def bearing_sector(dx: float, dy: float, cos_h: float, sin_h: float) -> int:
+    """The 45° sector of direction (dx, dy), counter-clockwise from the heading (cos_h, sin_h).
+
+    Sector ``k`` holds the bearings in ``[45°·k, 45°·(k + 1))`` measured from the heading, so
+    sectors 0–3 lie to the left of the link and 4–7 to its right. Plain products and
+    comparisons, no ``atan2``: the sector is exact arithmetic on the same doubles in both
+    engines. A zero vector is sector 0.
+    """
+    # The direction in the heading's frame: u along the heading, v to its left.
+    u = dx * cos_h + dy * sin_h
+    v = dy * cos_h - dx * sin_h
+    sector = 0
+    if v < 0.0 or (v == 0.0 and u < 0.0):  # [180°, 360°): turn by 180°
+        u = -u
+        v = -v
+        sector = 4
+    if u <= 0.0 and v > 0.0:  # [90°, 180°): turn by −90°
+        u, v = v, -u
+        sector += 2
+    if v >= u and v > 0.0:  # [45°, 90°)
+        sector += 1
+    return sector
+
+
+def target_relative_state(
+    headings: Any,
+    index: int,
+    pivot_x: float,
+    pivot_y: float,
+    cos_h: float,
+    sin_h: float,
+    target_x: float,
+    target_y: float,
+    segment_length: float,
+) -> int:
+    """A segment's state: its link's orientation, and where the target lies from its pivot.
+
+    ``(orientation · BEARING_SECTORS + sector) · DISTANCE_BINS + distance_bin``, in
+    ``[0, TARGET_RELATIVE_STATES)``:
+
+    * orientation: the absolute heading of the link the segment rotates (72 bins of 5°);
+    * sector: :func:`bearing_sector` of the target cell's centre seen from the pivot, relative
+      to that link's heading (8 sectors of 45°, 0–3 on the link's left);
+    * distance bin: the pivot-to-centre distance over the segment's own reach, the length
+      ``(n_segments − 1 − index) · segment_length`` of the links it turns, binned at
+      :data:`DISTANCE_EDGES` (0.25, 0.5, 0.75, 1, 1.25; six bins).
+
+    Nothing in it names the target cell, so one table can serve every target; and the
+    distance is in units of what the segment moves, so a bin means the same at every
+    ``n_segments`` and along the chain.
+    """
+    sector = bearing_sector(target_x - pivot_x, target_y - pivot_y, cos_h, sin_h)
+    reach = (len(headings) - 1 - index) * segment_length
+    ratio = point_distance(pivot_x, pivot_y, target_x, target_y) / reach
+    distance_bin = 0
+    for edge in DISTANCE_EDGES:
+        if ratio >= edge:
+            distance_bin += 1
+    orientation = headings[index + 1]
+    return (orientation * BEARING_SECTORS + sector) * DISTANCE_BINS + distance_bin
+
+
+def encode_state(
+    code: int,
+    headings: Any,
+    index: int,
+    pivot_x: float = 0.0,
+    pivot_y: float = 0.0,
+    cos_h: float = 1.0,
+    sin_h: float = 0.0,
+    target_x: float = 0.0,
+    target_y: float = 0.0,
+    cell_size: float = 1.0,
+    grid_size: int = 1,
+    segment_length: float = 1.0,
+) -> int:
+    """The state of the segment at chain position ``index`` by encoder ``code``.
+
+    Link orientation needs the pose alone; the others also take the segment's pivot and link
+    direction (:func:`pivot_frame`), the target cell's centre, the cell's side, the cells per
+    side and the segment length. Scalars only besides ``headings``: the engine calls this for
+    every segment every step, and each array argument of a compiled call costs reference
+    counting.
+    """
     if code == LINK_ORIENTATION:
         return link_orientation(headings, index)
+    if code == POSE:
+        return pose_state(headings, index, pivot_x, pivot_y, cell_size, grid_size)
+    if code == TARGET_RELATIVE:
+        return target_relative_state(
+            headings, index, pivot_x, pivot_y, cos_h, sin_h, target_x, target_y, segment_length
+        )
     return -1
 
 
@@ -276,6 +462,24 @@ def grand_prix_reward(
     return reward
 
 
+def sparse_reward(reached: bool, grand_prix: float) -> float:
+    """``grand_prix`` on reaching the target, 0 otherwise."""
+    if reached:
+        return grand_prix
+    return 0.0
+
+
+def step_cost_reward(reached: bool, grand_prix: float, cost: float) -> float:
+    """``grand_prix`` on reaching the target, ``−cost`` for every other step.
+
+    The arriving step pays the grand prix alone: a cost there too would only lower the grand
+    prix by ``cost``, and the grand prix is then the same number in every reward.
+    """
+    if reached:
+        return grand_prix
+    return -cost
+
+
 def step_reward(
     code: int,
     parameters: Any,
@@ -284,8 +488,12 @@ def step_reward(
     reached: bool,
 ) -> float:
     """The reward of a step by reward ``code`` with its ``parameters`` (a float sequence)."""
-    if code == GRAND_PRIX:
+    if code == DISTANCE:
         return grand_prix_reward(previous_distance, distance, reached, parameters[0], parameters[1])
+    if code == SPARSE:
+        return sparse_reward(reached, parameters[0])
+    if code == STEP_COST:
+        return step_cost_reward(reached, parameters[0], parameters[1])
     return math.nan
 
 

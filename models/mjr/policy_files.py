@@ -36,7 +36,10 @@ class PolicyFiles:
                 "epsilon": self.epsilon,
                 "target": None if self.random_target else list(self.target),
                 "random_target": self.random_target,
-                "grid_size": self.grid_size,
+                # With cell_size the grid is derived from it (and grid_size must not be given).
+                "grid_size": self.grid_size if self.cell_size is None else None,
+                "cell_size": self.cell_size,
+                "initial_pose": self.initial_pose,
                 "segment_length": self.segment_length,
                 "max_episode_steps": self.max_episode_steps,
                 "max_influence_distance": self.max_influence_distance,
@@ -44,6 +47,9 @@ class PolicyFiles:
                 "traces": self.traces,
                 "policy": self.policy_name,
                 "temperature": self.temperature,
+                # Named encoders and rewards are rebuilt by name; objects are only compared.
+                "state_encoder_name": self.state_encoder_name,
+                "reward_name": self.reward_name,
             },
             "state_encoder": repr(self.state_encoder),
             "reward": repr(self.reward_function),
@@ -123,6 +129,10 @@ class PolicyFiles:
             ) from None
         if "rng" in parameters:
             raise PolicyFileError(f"policy file {path} is damaged: it names a seed (rng)")
+        for key, parameter in (("state_encoder_name", "state_encoder"), ("reward_name", "reward")):
+            name = parameters.pop(key, None)
+            if name is not None:
+                parameters[parameter] = name
         try:
             model = cls(**{**parameters, **overrides})
         except (TypeError, ValueError) as error:

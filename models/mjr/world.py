@@ -1,10 +1,12 @@
 """The arm's world: its geometry, the target grid, and the pluggable state encoder and reward.
 
-Holds :class:`Arm` (base, pivot, reach, grid, initial pose, reachability and target draws),
-:class:`TargetGrid`, :func:`forward_kinematics`, the default state encoder
-:class:`LinkOrientation` and the default reward :class:`GrandPrixReward`. The arithmetic
-itself is in :mod:`models.mjr.physics`, shared with the compiled engine; this module gives it
-the objects the Mesa model holds.
+Holds :class:`Arm` (base, pivot, reach, grid, initial pose, reachability, target and pose
+draws), :class:`TargetGrid`, :func:`forward_kinematics`, the state encoders
+(:class:`LinkOrientation`, the default, :class:`Pose`, :class:`TargetRelative`) and the rewards
+(:class:`GrandPrixReward`, the default, :class:`SparseReward`, :class:`StepCostReward`), and
+the names the model takes them by (:data:`STATE_ENCODER_NAMES`, :data:`REWARD_NAMES`). The
+arithmetic itself is in :mod:`models.mjr.physics`, shared with the compiled engine; this module
+gives it the objects the Mesa model holds.
 
 Angles are whole numbers of 5° steps (72 to a full turn), so rotations are exact integer
 arithmetic: a full turn returns to the start pose bit for bit.
@@ -52,18 +54,31 @@ def forward_kinematics(
     return list(zip(xs, ys, strict=True))
 
 
+def cells_per_side(n_segments: int, cell_size: float) -> int:
+    """How many cells of ``cell_size`` segment lengths cover the side of the arm's world.
+
+    The world's side is ``2 n_segments + 1`` segment lengths; the count is that over
+    ``cell_size``, rounded up. The quotient is first rounded to 9 decimals, so that a cell side
+    such as 0.3, which no double holds exactly, gives 9 / 0.3 = 30 cells and not 31.
+    """
+    return math.ceil(round((2 * n_segments + 1) / cell_size, 9))
+
+
 class TargetGrid:
     """A square world of ``grid_size`` × ``grid_size`` cells.
 
     Args:
         size: Side of the world.
         grid_size: Cells per side.
+        cell_size: Side of a cell; ``None`` for ``size / grid_size``.
     """
 
-    def __init__(self, size: float, grid_size: int) -> None:
+    def __init__(self, size: float, grid_size: int, cell_size: float | None = None) -> None:
         self.size = size
         self.grid_size = grid_size
-        self.cell_size = size / grid_size
+        #: The side of a cell: the world's side over ``grid_size``, or as given (the cells then
+        #: start at the world's corner (0, 0) and the last ones may reach past its far sides).
+        self.cell_size = size / grid_size if cell_size is None else cell_size
 
     def cell_of(self, x: float, y: float) -> tuple[int, int]:
         """The (column, row) cell containing point (x, y)."""
@@ -92,18 +107,38 @@ class Arm:
     it starts. The reach is the distance from the root's pivot (the end of the root link) to
     the straightened tip, ``(n_segments − 1) segment_length``.
 
+    With ``cell_size`` the cells have a side of ``cell_size`` segment lengths whatever
+    ``n_segments``, and ``grid_size`` is ignored: :func:`cells_per_side` of them cover the
+    world from its corner (0, 0), the last row and column reaching past the world's far sides
+    when its side is not a multiple of the cell's (the arm never gets there).
+
     Args:
         n_segments: All segments, root and terminal included (≥ 2).
         segment_length: Length of each link (> 0).
         grid_size: Target cells per side of the world (≥ 2).
+        cell_size: Side of a target cell in segment lengths, or ``None`` for ``grid_size``
+            cells per side.
     """
 
-    def __init__(self, n_segments: int, segment_length: float, grid_size: int) -> None:
+    def __init__(
+        self,
+        n_segments: int,
+        segment_length: float,
+        grid_size: int,
+        cell_size: float | None = None,
+    ) -> None:
         self.n_segments = n_segments
         self.segment_length = segment_length
         self.reach = (n_segments - 1) * segment_length
         self.world_size = 2 * (n_segments + 0.5) * segment_length
-        self.grid = TargetGrid(self.world_size, grid_size)
+        if cell_size is None:
+            self.grid = TargetGrid(self.world_size, grid_size)
+        else:
+            self.grid = TargetGrid(
+                self.world_size,
+                cells_per_side(n_segments, cell_size),
+                cell_size * segment_length,
+            )
         self.base = (self.world_size / 2, self.world_size / 2)
         #: Headings of the pose every episode starts from: all links straight up.
         self.initial_headings = (ROOT_HEADING,) * n_segments
@@ -206,6 +241,23 @@ class Arm:
             raise RuntimeError("could not draw a random target away from the start cell")
         return (column, row)
 
+    def draw_pose(self, rng: Any, target: tuple[int, int]) -> tuple[int, ...]:
+        """A random start pose whose tip is not in ``target`` (:func:`physics.draw_pose`).
+
+        Each acting segment's angle to the link before it is uniform over the 72 headings;
+        the root link stays fixed.
+        """
+        x, y = self.base
+        headings = list(self.initial_headings)
+        ok = physics.draw_pose(
+            rng, headings, x, y, self.segment_length, self.grid.cell_size, target[0], target[1],
+            COS, SIN, TURN,
+        )  # fmt: skip
+        if not ok:
+            # Unreachable in practice: a target cell holds the tip of few poses.
+            raise RuntimeError("could not draw a random start pose outside the target cell")
+        return tuple(int(h) for h in headings)
+
 
 class StateEncoder(Protocol):
     """Maps a segment's situation to an integer state in ``[0, n_states)``."""
@@ -235,6 +287,69 @@ class LinkOrientation:
         return "LinkOrientation()"
 
 
+class Pose:
+    """A segment's state: the grid cell of its pivot and the orientation of the link it rotates.
+
+    What an agent placed on a grid (RepastJ's) would know: where it is, and where its link
+    points. ``grid_size² × 72`` states (:func:`models.mjr.physics.pose_state`); the pivot is
+    the joint the segment turns about (:func:`models.mjr.physics.pivot_frame`). Like
+    :class:`LinkOrientation` it does not include the target. The compiled engine runs it as
+    code :attr:`code` of :func:`models.mjr.physics.encode_state`.
+
+    Args:
+        grid_size: Cells per side of the model's grid (``model.grid.grid_size``; the model
+            refuses an encoder built for another grid). ``state_encoder="pose"`` builds it.
+    """
+
+    code = physics.STATE_ENCODERS["pose"]
+
+    def __init__(self, grid_size: int) -> None:
+        self.grid_size = check_int("Pose grid_size", grid_size, low=1)
+        self.n_states = self.grid_size * self.grid_size * TURN
+
+    def __call__(self, model, index: int) -> int:  # noqa: D102
+        x, y = model.base
+        pivot_x, pivot_y, _, _ = physics.pivot_frame(
+            model.headings, index, x, y, model.segment_length, COS, SIN
+        )
+        return physics.pose_state(
+            model.headings, index, pivot_x, pivot_y, model.grid.cell_size, self.grid_size
+        )
+
+    def __repr__(self) -> str:
+        return f"Pose(grid_size={self.grid_size!r})"
+
+
+class TargetRelative:
+    """A segment's state: its link's orientation, and the target's bearing and distance.
+
+    Seen from the segment's pivot: the target cell's centre in one of 8 sectors of 45°
+    counter-clockwise from the heading of the segment's link (0–3 on its left, 4–7 on its
+    right), and its distance over the segment's own reach (the length of the links it turns)
+    in six bins with edges 0.25, 0.5, 0.75, 1 and 1.25; times the link's 72 orientations,
+    3,456 states (:func:`models.mjr.physics.target_relative_state`). The state does not name
+    the target, so one policy can serve many targets (``target="random"``). The compiled
+    engine runs it as code :attr:`code` of :func:`models.mjr.physics.encode_state`.
+    """
+
+    n_states = physics.TARGET_RELATIVE_STATES
+    code = physics.STATE_ENCODERS["target-relative"]
+
+    def __call__(self, model, index: int) -> int:  # noqa: D102
+        x, y = model.base
+        pivot_x, pivot_y, cos_h, sin_h = physics.pivot_frame(
+            model.headings, index, x, y, model.segment_length, COS, SIN
+        )
+        target_x, target_y = model.grid.center(model.target)
+        return physics.target_relative_state(
+            model.headings, index, pivot_x, pivot_y, cos_h, sin_h, target_x, target_y,
+            model.segment_length,
+        )  # fmt: skip
+
+    def __repr__(self) -> str:
+        return "TargetRelative()"
+
+
 class Reward(Protocol):
     """The terminal segment's measure of one time step."""
 
@@ -253,7 +368,7 @@ class GrandPrixReward:
         scale: Factor on the distance decrease.
     """
 
-    code = physics.REWARDS["grand-prix"]
+    code = physics.REWARDS["distance"]
 
     def __init__(self, grand_prix: float = 10.0, scale: float = 1.0) -> None:
         self.grand_prix = check_real("grand_prix", grand_prix)
@@ -273,22 +388,102 @@ class GrandPrixReward:
         return f"GrandPrixReward(grand_prix={self.grand_prix!r}, scale={self.scale!r})"
 
 
+class SparseReward:
+    """The grand prix on reaching the target, nothing otherwise (``reward="sparse"``).
+
+    The compiled engine runs it as code :attr:`code` of
+    :func:`models.mjr.physics.step_reward` with :attr:`parameters`.
+
+    Args:
+        grand_prix: Reward on reaching the target cell.
+    """
+
+    code = physics.REWARDS["sparse"]
+
+    def __init__(self, grand_prix: float = 10.0) -> None:
+        self.grand_prix = check_real("grand_prix", grand_prix)
+
+    @property
+    def parameters(self) -> tuple[float, ...]:
+        """The numbers :func:`models.mjr.physics.step_reward` takes for this reward."""
+        return (self.grand_prix,)
+
+    def __call__(self, previous_distance: float, distance: float, reached: bool) -> float:  # noqa: D102
+        return physics.sparse_reward(reached, self.grand_prix)
+
+    def __repr__(self) -> str:
+        return f"SparseReward(grand_prix={self.grand_prix!r})"
+
+
+class StepCostReward:
+    """A cost for every step that does not reach the target, the grand prix for the one that does.
+
+    ``reward="step-cost"``: −1 a step, 10 on arrival (the arriving step pays no cost; see
+    :func:`models.mjr.physics.step_cost_reward`). The compiled engine runs it as code
+    :attr:`code` of :func:`models.mjr.physics.step_reward` with :attr:`parameters`.
+
+    Args:
+        grand_prix: Reward on reaching the target cell.
+        cost: What every other step costs (the reward is ``−cost``).
+    """
+
+    code = physics.REWARDS["step-cost"]
+
+    def __init__(self, grand_prix: float = 10.0, cost: float = 1.0) -> None:
+        self.grand_prix = check_real("grand_prix", grand_prix)
+        self.cost = check_real("cost", cost)
+
+    @property
+    def parameters(self) -> tuple[float, ...]:
+        """The numbers :func:`models.mjr.physics.step_reward` takes for this reward."""
+        return (self.grand_prix, self.cost)
+
+    def __call__(self, previous_distance: float, distance: float, reached: bool) -> float:  # noqa: D102
+        return physics.step_cost_reward(reached, self.grand_prix, self.cost)
+
+    def __repr__(self) -> str:
+        return f"StepCostReward(grand_prix={self.grand_prix!r}, cost={self.cost!r})"
+
+
+#: ``state_encoder`` names: each builds its encoder from the model's grid size.
+STATE_ENCODER_NAMES = {
+    "link-orientation": lambda grid_size: LinkOrientation(),
+    "pose": Pose,
+    "target-relative": lambda grid_size: TargetRelative(),
+}
+#: ``reward`` names and the reward each builds (with its default numbers).
+REWARD_NAMES = {
+    "distance": GrandPrixReward,
+    "sparse": SparseReward,
+    "step-cost": StepCostReward,
+}
+assert set(STATE_ENCODER_NAMES) == set(physics.STATE_ENCODERS)
+assert set(REWARD_NAMES) == set(physics.REWARDS)
+
+
 __all__ = [
     "DEFAULT_TARGET_BEARING",
     "DEFAULT_TARGET_REACH",
     "LEFT",
     "NONE",
+    "REWARD_NAMES",
     "RIGHT",
     "ROOT_HEADING",
     "ROTATIONS",
+    "STATE_ENCODER_NAMES",
     "STEP_DEGREES",
     "TURN",
     "Arm",
     "GrandPrixReward",
     "LinkOrientation",
+    "Pose",
     "Reward",
+    "SparseReward",
     "StateEncoder",
+    "StepCostReward",
     "TargetGrid",
+    "TargetRelative",
+    "cells_per_side",
     "forward_kinematics",
     "point_distance",
 ]

@@ -44,6 +44,12 @@ PARAMETERS = {
     "policy": st.sampled_from(["epsilon-greedy", "softmax", "greedy"]),
     "temperature": st.one_of(st.floats(-1, 5), st.just(math.inf)),
     "joint_rule": st.sampled_from([*RULES, "td"]),
+    "state_encoder": st.one_of(
+        st.sampled_from(["link-orientation", "pose", "target-relative", "orientation"]), junk
+    ),
+    "reward": st.one_of(st.sampled_from(["distance", "sparse", "step-cost", "dense"]), junk),
+    "initial_pose": st.one_of(st.sampled_from(["straight", "random", "curled"]), junk),
+    "cell_size": st.one_of(st.floats(-1, 12), st.sampled_from([1e-7, math.nan]), junk),
 }
 
 
@@ -67,6 +73,9 @@ VALID = {
     "policy": st.sampled_from(["epsilon-greedy", "softmax"]),
     "temperature": st.floats(1e-3, 100),
     "joint_rule": st.sampled_from(list(RULES)),
+    "state_encoder": st.sampled_from([None, "link-orientation", "pose", "target-relative"]),
+    "reward": st.sampled_from([None, "distance", "sparse", "step-cost"]),
+    "initial_pose": st.sampled_from(["straight", "random"]),
 }
 
 
