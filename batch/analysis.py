@@ -330,6 +330,8 @@ def _rtd_error_trend(runs: pd.DataFrame) -> str:
         "",
     ]
     for algorithm, group in runs.groupby("algorithm"):
+        if group["final_rtd_error"].isna().all():
+            continue  # an algorithm that learns nothing (random) measures no RTD error
         first = mean_ci(group["first_rtd_error"], 0.0)
         final = mean_ci(group["final_rtd_error"], 0.0)
         trend = (

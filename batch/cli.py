@@ -20,6 +20,7 @@ from batch.executors import EXECUTORS, MAX_WORKERS, Executor, make_executor
 from batch.report import markdown_table, write_report
 from batch.runner import ENGINES, SweepInterrupted, timed_sweep
 from batch.sweep import PAPER_ALGORITHMS, Sweep
+from models.mjr.algorithms import ALGORITHMS
 
 #: A sweep file is a few lines; a larger one is not a sweep file (or is /dev/zero).
 MAX_CONFIG_BYTES = 1 << 20
@@ -82,7 +83,13 @@ def _common(parser: argparse.ArgumentParser, default_out: str) -> None:
     )
     parser.add_argument("--seeds", type=_positive, help="number of seeds (0…N−1)")
     parser.add_argument("--episodes", type=_positive, help="episodes per run")
-    parser.add_argument("--algorithms", nargs="+", metavar="NAME", help="algorithm names")
+    parser.add_argument(
+        "--algorithms",
+        nargs="+",
+        metavar="NAME",
+        help=f"algorithm names, any of {', '.join(ALGORITHMS)} (default: the paper's "
+        f"{len(PAPER_ALGORITHMS)}: {', '.join(PAPER_ALGORITHMS)})",
+    )
     parser.add_argument("--segments", nargs="+", type=int, metavar="N", help="n_segments values")
     parser.add_argument(
         "--overwrite", action="store_true", help="replace what the output folder holds"

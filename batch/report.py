@@ -24,6 +24,7 @@ import pyarrow as pa
 from batch import analysis
 from batch.figures import make_figures, save_figures
 from batch.store import _file_mode, _make_folders, _reason, _remove_folders
+from models.mjr.algorithms import ALGORITHMS
 
 _VERDICT_MARK = {
     "reproduced": "✅ reproduced",
@@ -39,6 +40,8 @@ _IDENTITY_COLUMNS = ("run", "algorithm", "n_segments", "seed")
 _NUMBER_COLUMNS = ("Episode", "Steps", "MeanRTDError", "PathLength", "StraightDistance")
 _NUMBER_COLUMNS += ("RootRotation",)
 _FLAG_COLUMNS = ("Success", "Deadlock")
+#: Algorithms that learn nothing (``random``): their MeanRTDError is NaN, no error being measured.
+_NOT_LEARNING = tuple(name for name, spec in ALGORITHMS.items() if not spec.wiring.learns)
 #: Keys of sweep.json's "sweep" and the JSON type each must have.
 _SWEEP_KEYS = {
     "algorithms": list,
@@ -236,7 +239,8 @@ def _check_values(frame: pd.DataFrame, table: Path) -> None:
 
     Counts (run, n_segments, seed, Episode, Steps) are whole numbers ≥ 0 (Episode ≥ 1),
     numbers finite, measures and flags present (MeanRTDError may be missing only in an episode
-    of no steps, as the model records it). Each run has each episode once.
+    of no steps, or of an algorithm that learns nothing, as the model records it). Each run
+    has each episode once.
     """
     for column in ("run", "n_segments", "seed", "Episode", "Steps"):
         values = frame[column]
@@ -259,7 +263,8 @@ def _check_values(frame: pd.DataFrame, table: Path) -> None:
             raise ValueError(f"{table}: column {column} holds infinite values")
         missing = values.isna()
         if column == "MeanRTDError":
-            missing &= frame["Steps"] > 0  # only an episode of no steps has no mean error
+            missing &= frame["Steps"] > 0  # only an episode of no steps has no mean error,
+            missing &= ~frame["algorithm"].isin(_NOT_LEARNING)  # or one of no learner
         if column in _NUMBER_COLUMNS and missing.any():
             raise ValueError(f"{table}: column {column} has missing values (NaN)")
     twice = frame.duplicated(["run", "Episode"])

@@ -14,6 +14,12 @@ an influence graph (a chain arm, a tree-shaped robot, a supply chain) gets from 
 Because the order is reverse-topological, an agent has heard from everything downstream before
 it learns, and the values it sends upstream already include this step's update, so the reward
 travels the whole chain within one time step.
+
+What a message carries is :data:`FEEDBACK_REWARDS`: ``"all"`` (every message upstream carries
+the step's reward r) or ``"terminal"`` (only the agents that learn from the environment get r;
+a message upstream carries reward 0 and the sender's values, so an upstream agent's target is
+γ·Q_B, as §4.1 step 5 of the paper reads). Agents that send no messages (independent, local-joint
+and joint learners, ``max_distance=0``) learn the same either way.
 """
 
 from __future__ import annotations
@@ -22,6 +28,11 @@ from collections.abc import Hashable
 
 from mesa_rtd.agent import CollectiveAgent
 from mesa_rtd.influence import InfluenceGraph, check_max_distance
+from mesa_rtd.validation import check_choice
+
+#: What a feedback message upstream carries as its reward: the step's reward (``"all"``) or 0
+#: (``"terminal"``: only the agents that hear the environment get the reward).
+FEEDBACK_REWARDS = ("all", "terminal")
 
 
 def _is_learner(node: Hashable) -> bool:
@@ -39,8 +50,11 @@ class InfluenceActivation:
         simultaneous: If true, all agents observe before any performs (one composite action on a
             composite state, as in joint learning); otherwise each observes just before it acts.
         split_reward: If true, agents learning from the environment share the reward equally
-            (local-joint learning); otherwise each gets all of it. Feedback sent upstream always
-            carries the whole reward.
+            (local-joint learning); otherwise each gets all of it. Feedback sent upstream
+            carries the whole reward (with ``feedback_reward="all"``).
+        feedback_reward: One of :data:`FEEDBACK_REWARDS`: ``"all"`` (every message upstream
+            carries the step's reward) or ``"terminal"`` (messages upstream carry reward 0 and
+            the sender's values; only the environment-facing agents get the reward).
     """
 
     def __init__(
@@ -50,11 +64,13 @@ class InfluenceActivation:
         max_distance: int | None = None,
         simultaneous: bool = False,
         split_reward: bool = False,
+        feedback_reward: str = "all",
     ) -> None:
         self.graph = graph
         self.max_distance = check_max_distance(max_distance)
         self.simultaneous = bool(simultaneous)
         self.split_reward = bool(split_reward)
+        self.feedback_reward = check_choice("feedback_reward", feedback_reward, FEEDBACK_REWARDS)
         self.agents: tuple[CollectiveAgent, ...] = tuple(
             node for node in graph.acting_order() if _is_learner(node)
         )
@@ -106,6 +122,7 @@ class InfluenceActivation:
         """
         environment_facing = self._environment_facing
         share = reward / len(environment_facing) if self.split_reward else reward
+        sent = reward if self.feedback_reward == "all" else 0.0  # what messages upstream carry
         upstream = self.upstream
         total = 0.0
         for agent in self._feedback_order:
@@ -114,7 +131,7 @@ class InfluenceActivation:
             total += agent.learn()
             targets = upstream[agent]
             if targets:
-                message = agent.feedback(reward)
+                message = agent.feedback(sent)
                 for target, distance in targets:
                     target.receive(message, distance)
         return total / len(self.agents)

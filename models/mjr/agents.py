@@ -8,6 +8,7 @@ lists (this module does not import the model).
 
 from __future__ import annotations
 
+import math
 from typing import Any, Protocol
 
 from mesa.experimental.continuous_space import ContinuousSpace, ContinuousSpaceAgent
@@ -21,9 +22,13 @@ class ArmModel(Protocol):
 
     space: ContinuousSpace
     state_encoder: Any
+    learns: bool
 
     def rotate(self, index: int, steps: int) -> None:
         """Segment ``index`` turns every following segment by ``steps`` × 5°."""
+
+    def performed_action(self, action: int) -> int:
+        """The action performed when ``action`` was chosen (it may slip: ``action_noise``)."""
 
 
 class Segment(CollectiveAgent, ContinuousSpaceAgent):
@@ -46,12 +51,18 @@ class Segment(CollectiveAgent, ContinuousSpaceAgent):
         return self.model.state_encoder(self.model, self.index)
 
     def perform(self, action: int) -> None:
-        """Rotate every following segment 5° left, not at all, or 5° right."""
-        self.model.rotate(self.index, ROTATIONS[action])
+        """Rotate every following segment 5° left, not at all, or 5° right.
+
+        The rotation may slip to another (the model's ``action_noise``); the learner keeps the
+        action it chose.
+        """
+        self.model.rotate(self.index, ROTATIONS[self.model.performed_action(action)])
 
     @property
     def rtd_error(self) -> float:
         """Mean |RTD error| of this segment over the current episode (NaN if it does not learn)."""
+        if not self.model.learns:
+            return math.nan  # the "random" algorithm's segments hold values but never learn
         return self.episode_rtd_error
 
     def __repr__(self) -> str:

@@ -24,12 +24,15 @@ class Wiring:
         chain_feedback: Feedback travels up the chain (RTD); ``max_influence_distance`` applies.
         simultaneous: Every learner observes before any acts.
         split_reward: The learners that hear the environment share its reward equally.
+        learns: The learners learn; if false they only act (uniformly at random: ε-greedy with
+            ε = 1 over values that stay at their initial value), and no feedback is given.
     """
 
     joint: bool = False
     chain_feedback: bool = False
     simultaneous: bool = False
     split_reward: bool = False
+    learns: bool = True
 
 
 #: The wiring of each family.
@@ -38,6 +41,7 @@ FAMILIES: dict[str, Wiring] = {
     "independent": Wiring(),
     "local-joint": Wiring(simultaneous=True, split_reward=True),
     "joint": Wiring(joint=True),
+    "random": Wiring(learns=False),
 }
 
 
@@ -49,8 +53,9 @@ class Algorithm:
         rule: The TD rule of each learner (``None``: the model's ``joint_rule``).
         family: ``"rtd"`` (feedback along the chain), ``"independent"`` (each segment alone,
             global reward), ``"local-joint"`` (each alone on its own state, all observing before
-            any acts, the reward shared) or ``"joint"`` (one learner for the whole arm); its
-            :class:`Wiring` is :data:`FAMILIES` ``[family]``.
+            any acts, the reward shared), ``"joint"`` (one learner for the whole arm) or
+            ``"random"`` (uniform random actions, no learning: the floor of every comparison);
+            its :class:`Wiring` is :data:`FAMILIES` ``[family]``.
     """
 
     rule: str | None
@@ -70,11 +75,16 @@ class Algorithm:
         return max_influence_distance if self.wiring.chain_feedback else 0
 
     def activation(
-        self, agents: Sequence[Any], max_influence_distance: int | None
+        self,
+        agents: Sequence[Any],
+        max_influence_distance: int | None,
+        feedback_reward: str = "all",
     ) -> InfluenceActivation:
         """The activation over the arm's learning ``agents`` (the segments, or the joint agent).
 
         A joint learner is a single node; the others form the chain root→terminal.
+        ``feedback_reward`` (:data:`mesa_rtd.activation.FEEDBACK_REWARDS`) matters only where
+        feedback travels up the chain.
         """
         wiring = self.wiring
         if wiring.joint:
@@ -84,6 +94,7 @@ class Algorithm:
             max_distance=self.influence_distance(max_influence_distance),
             simultaneous=wiring.simultaneous,
             split_reward=wiring.split_reward,
+            feedback_reward=feedback_reward,
         )
 
 
@@ -97,6 +108,9 @@ ALGORITHMS: dict[str, Algorithm] = {
     "jal": Algorithm(None, "joint"),
     "local-joint": Algorithm(None, "local-joint"),
     "independent-q": Algorithm("q", "independent"),
+    # Its learners' rule is never applied: they hold values (all 0.0, for ε-greedy's draws and
+    # the policy files) but do not learn.
+    "random": Algorithm("q", "random"),
 }
 
 

@@ -68,7 +68,8 @@ def draw_arm(model: MultiJointRobot) -> Figure:
         xs, ys = zip(*trail, strict=True)
         ax.plot(xs, ys, color="tab:blue", alpha=0.35, linewidth=1, zorder=2)
     errors = [
-        segment.last_rtd_error if segment.learner is not None else math.nan
+        # The "random" algorithm's segments hold a learner but never learn: no error to show.
+        segment.last_rtd_error if segment.learner is not None and model.learns else math.nan
         for segment in model.segments
     ]
     if model.joint_agent is not None:  # one learner for the whole arm: one error for all
@@ -96,7 +97,10 @@ def draw_arm(model: MultiJointRobot) -> Figure:
         fontsize=9,
     )
     figure.colorbar(
-        _mappable(scale), ax=ax, shrink=0.6, label="segment |RTD error| (grey: no own learner)"
+        _mappable(scale),
+        ax=ax,
+        shrink=0.6,
+        label="segment |RTD error| (grey: no own learner, or none learns)",
     )
     return figure
 

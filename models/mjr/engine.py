@@ -38,9 +38,13 @@ advance the same bit generator as NumPy's and give the same numbers, so every ε
 tie-break and random target matches; the generator's state after a run equals the model's too
 (:attr:`EngineResult.rng_state`).
 
-Supported: every algorithm in :data:`~models.mjr.model.ALGORITHMS`, every rule as
-``joint_rule``, accumulating and replacing traces, ε-greedy, ``max_influence_distance``, the
-default, an explicit or a random target, the state encoders and rewards of
+Supported: every algorithm in :data:`~models.mjr.model.ALGORITHMS` (``random`` too: ε-greedy's
+draws at ε = 1, no feedback, NaN errors), every rule as ``joint_rule``, accumulating and
+replacing traces, ε-greedy, ``max_influence_distance``, both ``feedback_reward`` values (the
+messages upstream carry the step's reward or 0), ``action_noise`` (drawn with
+:func:`models.mjr.physics.slip_action` where the model draws it: after each segment's choice,
+after all choices for local-joint, per member for JAL; never at 0), the default, an explicit or
+a random target, the state encoders and rewards of
 :mod:`models.mjr.physics` (today :class:`~models.mjr.world.LinkOrientation` and
 :class:`~models.mjr.world.GrandPrixReward` with any ``grand_prix`` and ``scale``), and every
 numeric parameter of the model. JAL's sparse joint table is a numba typed dict keyed by the
@@ -122,7 +126,7 @@ COMPILED_PHYSICS = _compile(
     (
         "point_distance", "forward_kinematics", "tip_position", "rotate", "turn_link",
         "rotate_all", "cell_of", "draw_target", "link_orientation", "encode_state",
-        "grand_prix_reward", "step_reward", "is_deadlock",
+        "grand_prix_reward", "step_reward", "is_deadlock", "slip_action",
     ),
 )  # fmt: skip
 point_distance = COMPILED_PHYSICS.point_distance
@@ -136,6 +140,7 @@ draw_target = COMPILED_PHYSICS.draw_target
 encode_state = COMPILED_PHYSICS.encode_state
 step_reward = COMPILED_PHYSICS.step_reward
 is_deadlock = COMPILED_PHYSICS.is_deadlock
+slip_action = COMPILED_PHYSICS.slip_action
 
 
 def _cache_dir() -> str:
@@ -212,7 +217,8 @@ Params = namedtuple(
         "peng", "replacing", "alpha", "gamma", "trace_decay", "epsilon", "n_states",
         "states_per_word", "encoder", "reward", "base_x", "base_y", "segment_length",
         "cell_size", "turn", "random_target", "target_c", "target_r", "max_episode_steps",
-        "max_episodes", "use_limit", "limit", "window", "cutoff",
+        "max_episodes", "use_limit", "limit", "window", "cutoff", "learns", "terminal_feedback",
+        "action_noise",
     ],
 )  # fmt: skip
 #: The tables of a run: the initial pose, influence weights by distance, cos and sin of the
@@ -630,6 +636,7 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
     traces = Dict.empty(_TRACE_KEY, types.float64)
     pair = np.zeros(4, np.int64)
     turns = np.zeros(n_acting, np.int64)  # this step's rotation of each acting segment
+    chosen = np.zeros(n_acting, np.int64)  # with action noise: simultaneous segments' choices
     ints = np.zeros((min(p.max_episodes, 1024), len(_INT_COLUMNS)), np.int64)
     floats = np.zeros((min(p.max_episodes, 1024), len(_FLOAT_COLUMNS)))
     trail_x = np.zeros(p.window)
@@ -695,7 +702,10 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
                     acc[0, field] = 0.0
                 composite = a
                 for m in range(n_acting):
-                    turns[m] = ROTATIONS[composite % N_ACTIONS]
+                    member = composite % N_ACTIONS
+                    if p.action_noise > 0.0:  # each member's share slips as it is performed
+                        member = slip_action(rng, member, p.action_noise, N_ACTIONS)
+                    turns[m] = ROTATIONS[member]
                     composite //= N_ACTIONS
                 rotate_all(headings, turns, p.turn)
             else:
@@ -766,6 +776,11 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
                     di[j, _HAS_PAIR] = 1
                     for field in range(_HAS, _WEIGHT + 1):  # _reset_step (a slice view costs)
                         acc[j, field] = 0.0
+                    if p.action_noise > 0.0:
+                        if p.simultaneous:
+                            chosen[j] = a  # it slips when performed, once all have chosen
+                        else:
+                            a = slip_action(rng, a, p.action_noise, N_ACTIONS)
                     turns[j] = ROTATIONS[a]
                     if lazy:
                         offset += turns[j]
@@ -774,6 +789,11 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
                     elif not p.simultaneous:
                         rotate(headings, j, turns[j], p.turn)
                 if p.simultaneous:
+                    if p.action_noise > 0.0:  # each performs in chain order, and may slip
+                        for j in range(n_acting):
+                            turns[j] = ROTATIONS[
+                                slip_action(rng, chosen[j], p.action_noise, N_ACTIONS)
+                            ]
                     # rotate_all written out over its scalar step: as an inlined function
                     # with array arguments and a loop it cost an atomic incref and decref per
                     # step (perf: twice the atomics of the engine before, for local-joint).
@@ -795,7 +815,10 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
             column, row = cell_of(tip_x, tip_y, p.cell_size)
             reached = column == target_c and row == target_r
             reward = step_reward(p.reward, reward_params, previous_distance, distance, reached)
-            if p.joint:
+            if not p.learns:
+                error = math.nan  # the "random" algorithm: no feedback, no RTD error
+                guarded = 0
+            elif p.joint:
                 # activation.feed_back of the joint learner: it hears the environment, learns.
                 key = (pair[0], pair[1])
                 action = pair[2]
@@ -844,6 +867,7 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
                 # Environment-facing learners: those no learner downstream sends feedback to.
                 n_environment = n_acting if p.max_distance == 0 else 1
                 share = reward / n_environment if p.split_reward else reward
+                sent = 0.0 if p.terminal_feedback else reward  # what messages upstream carry
                 total = 0.0
                 guarded_steps = 0
                 for j in range(n_acting - 1, -1, -1):
@@ -938,7 +962,7 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
                             ) = _receive(
                                 acc[i, _VALUE], acc[i, _RATE], acc[i, _CURRENT],
                                 acc[i, _TRACE], acc[i, _ABS], acc[i, _WEIGHT], acc[i, _LOW],
-                                acc[i, _HIGH], acc[i, _SLACK], reward, next_value,
+                                acc[i, _HIGH], acc[i, _SLACK], sent, next_value,
                                 weights[j - i], p.alpha, p.gamma, traced, p.peng, best,
                             )  # fmt: skip
                 error = total / n_acting
@@ -1082,7 +1106,8 @@ def _params(model: MultiJointRobot) -> Params:
         alpha=model.alpha,
         gamma=model.gamma,
         trace_decay=model.trace_decay,
-        epsilon=model.epsilon,
+        # The "random" algorithm acts as ε-greedy with ε = 1 whatever epsilon (its policy).
+        epsilon=model.policy.epsilon,
         n_states=n_states,
         states_per_word=_states_per_word(n_states),
         encoder=_ENCODERS[type(model.state_encoder)],
@@ -1104,6 +1129,9 @@ def _params(model: MultiJointRobot) -> Params:
         window=min(model.deadlock_window, model.max_episode_steps + 1),
         # SparseTraces drops traces below the learner's trace_cutoff (DenseTraces keeps all).
         cutoff=model.learners[0].learner.trace_cutoff,
+        learns=model.learns,
+        terminal_feedback=model.feedback_reward == "terminal",
+        action_noise=model.action_noise,
     )
 
 

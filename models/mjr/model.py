@@ -15,10 +15,12 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import mesa
+import numpy as np
+import pandas as pd
 from mesa.experimental.continuous_space import ContinuousSpace
 
 from mesa_rtd import (
@@ -28,6 +30,7 @@ from mesa_rtd import (
     SparseQTable,
     make_learner,
 )
+from mesa_rtd.activation import FEEDBACK_REWARDS
 from mesa_rtd.influence import check_influence_decay, check_max_distance
 from mesa_rtd.policies import EpsilonGreedy, Softmax
 from mesa_rtd.td import RULES, TRACE_KINDS, TDLearner
@@ -58,10 +61,14 @@ MAX_GRID_SIZE = 1_000_000
 MAX_DEADLOCK_WINDOW = 1_000_000
 #: Largest count a compiled engine holds.
 MAX_INT64 = 2**63 - 1
+#: Seed of :meth:`MultiJointRobot.evaluate`'s generators: ``[EVALUATION_SEED, 0]`` draws the
+#: held-out targets, ``[EVALUATION_SEED, 1]`` the evaluation episodes' own draws.
+EVALUATION_SEED = 14
 
 __all__ = [
     "DEFAULT_TARGET_BEARING",
     "DEFAULT_TARGET_REACH",
+    "EVALUATION_SEED",
     "MAX_JOINT_SEGMENTS",
     "ROOT_HEADING",
     "MultiJointRobot",
@@ -115,6 +122,22 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
             collective-RL rule.
         learner_class: A :class:`~mesa_rtd.TDLearner` subclass to learn with instead of the
             algorithm's own rule (the algorithm still decides the wiring).
+        feedback_reward: What a feedback message upstream carries
+            (:data:`mesa_rtd.activation.FEEDBACK_REWARDS`): ``"all"``, the step's reward r (every
+            agent hears r); ``"terminal"``, reward 0 and the sender's values, so that only the
+            segment acting on the terminal learns from r and the others' target is γ·Q_B (§4.1
+            step 5). Only RTD algorithms send messages: for the others it changes nothing.
+        action_noise: Probability, in [0, 1], that a segment's rotation slips: the rotation it
+            performs is then a uniformly random one of the three (possibly the one it chose),
+            while it learns from the action it chose (stochastic transitions). Drawn from
+            ``model.rng`` as each segment performs, after its choice: one ``random()``, and
+            below ``action_noise`` one ``integers(3)``; nothing is drawn at 0.
+
+    The algorithm ``"random"`` acts uniformly at random and learns nothing: its segments draw as
+    ε-greedy with ε = 1 does (one ``random()``, one ``integers(3)`` each, root first), whatever
+    ``epsilon``, ``policy`` and :meth:`set_greedy`; their values stay 0.0, they give and hear no
+    feedback, ``MeanRTDError`` is NaN (no error is measured, so ``rtd_error_limit`` never stops
+    it) and ``GuardSteps`` 0.
     """
 
     def __init__(
@@ -145,6 +168,8 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
         segment_reporters: bool = False,
         segment_class: type[Segment] = Segment,
         learner_class: type[TDLearner] | None = None,
+        feedback_reward: str = "all",
+        action_noise: float = 0.0,
     ) -> None:
         # Every argument is checked before anything is built.
         self.n_segments = check_int("n_segments", n_segments, low=2, high=MAX_SEGMENTS)
@@ -198,6 +223,10 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
             raise TypeError(
                 f"learner_class must be a subclass of mesa_rtd.TDLearner, got {learner_class!r}"
             )
+        self.feedback_reward = check_choice("feedback_reward", feedback_reward, FEEDBACK_REWARDS)
+        self.action_noise = check_real("action_noise", action_noise, **unit)
+        #: Whether the learners learn (false for the ``"random"`` algorithm).
+        self.learns = spec.wiring.learns
         self.segment_class = segment_class
         self.learner_class = learner_class
         self.state_encoder = LinkOrientation() if state_encoder is None else state_encoder
@@ -246,7 +275,9 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
     def _build_learners(self) -> None:
         spec = self.algorithm_spec
         self.policy = policy = (
-            Softmax(self.temperature)
+            EpsilonGreedy(1.0)  # the "random" algorithm: uniform actions, drawn as ε-greedy's
+            if not self.learns
+            else Softmax(self.temperature)
             if self.policy_name == "softmax"
             else EpsilonGreedy(self.epsilon)
         )
@@ -281,12 +312,24 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
                 policy=policy,
             )
         agents = [self.joint_agent] if joint else self.segments
-        self.activation = spec.activation(agents, self.max_influence_distance)
+        self.activation = spec.activation(
+            agents, self.max_influence_distance, feedback_reward=self.feedback_reward
+        )
 
     def _dense_table(self) -> DenseQTable:
         return DenseQTable(self.state_encoder.n_states, N_ACTIONS)
 
     # -------------------------------------------------------------- geometry
+    def performed_action(self, action: int) -> int:
+        """The action a segment that chose ``action`` performs: with ``action_noise`` it slips.
+
+        Draws from ``model.rng`` only when ``action_noise > 0``
+        (:func:`models.mjr.physics.slip_action`).
+        """
+        if self.action_noise > 0.0:
+            return physics.slip_action(self.rng, action, self.action_noise, N_ACTIONS)
+        return action
+
     def rotate(self, index: int, steps: int) -> None:
         """Segment ``index`` turns every following segment by ``steps`` × 5°.
 
@@ -402,7 +445,10 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
         distance = self.distance_to_target()
         reached = self.reached()
         reward = self.step_reward = self.reward_function(previous_distance, distance, reached)
-        stats.rtd_error_sum += self.activation.feed_back(reward, terminal=reached)
+        if self.learns:
+            stats.rtd_error_sum += self.activation.feed_back(reward, terminal=reached)
+        else:
+            stats.rtd_error_sum = math.nan  # no learner, no RTD error
         stats.steps += 1
         stats.final_distance = distance
         stats.path_length += point_distance(*previous_tip, *tip)
@@ -419,12 +465,123 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
     def set_greedy(self, greedy: bool = True) -> None:
         """Act greedily (ε = 0) to watch the learned policy, or return to the configured policy.
 
-        Learning goes on either way; only exploration stops.
+        Learning goes on either way; only exploration stops. The ``"random"`` algorithm has
+        nothing to be greedy about and keeps acting at random.
         """
-        policy = EpsilonGreedy(0.0) if greedy else self.policy
+        policy = EpsilonGreedy(0.0) if greedy and self.learns else self.policy
         for agent in self.activation.agents:
             agent.policy = policy
         self.greedy = bool(greedy)
+
+    # ------------------------------------------------------------- evaluation
+    def evaluate(
+        self, targets: Sequence[Sequence[int]] | None = None, episodes: int = 20
+    ) -> pd.DataFrame:
+        """Greedy episodes on held-out target cells, leaving what was learned as it was.
+
+        Made for any-target learning (``target="random"`` with a state that sees the target),
+        and allowed for a fixed-target model too: it then shows how its policy, learned for one
+        cell, does elsewhere (``targets=[model.target]`` evaluates it on its own cell). An
+        analysis method of the Mesa model only; the compiled engine has no counterpart.
+
+        Each episode starts from the initial pose, and the learning agents act greedily (ε = 0,
+        ties broken at random; the ``"random"`` algorithm keeps acting at random) until the tip
+        reaches the episode's target or ``max_episode_steps`` pass; ``action_noise`` applies as
+        in training. Nothing learns: no feedback is given and no learner starts a pair, so the
+        Q-values, traces and current pairs, the episode under way (pose, target, figures), the
+        episode counter, the data collector's rows and ``model.rng`` are as they were (its
+        random draws come from generators of their own, seeded from :data:`EVALUATION_SEED`,
+        so the same learners give the same frame).
+
+        Args:
+            targets: The cells, ``(column, row)`` each, checked as ``target`` is; episode k aims
+                at ``targets[k % len(targets)]``. ``None``: ``episodes`` cells drawn as
+                ``target="random"`` draws them (the tip's cell in a uniformly random pose, never
+                the start cell) from a generator seeded ``[EVALUATION_SEED, 0]``: the same cells
+                for every model of this geometry, independent of the training's draws, with no
+                cell excluded (a training target may come up again).
+            episodes: How many episodes (≥ 1).
+
+        Returns:
+            One row per episode: ``target`` (the ``(column, row)`` cell), ``Steps`` (int) and
+            ``Success`` (bool).
+
+        Raises:
+            ValueError: Naming ``targets`` (and the cell) or ``episodes``.
+            TypeError: For a ``targets`` or ``episodes`` of the wrong type.
+        """
+        episodes = check_int("episodes", episodes, low=1, high=MAX_INT64)
+        cells = self._evaluation_targets(targets, episodes)
+        agents = self.activation.agents
+        simultaneous = self.activation.simultaneous
+        policy = EpsilonGreedy(0.0) if self.learns else self.policy
+        saved = (
+            list(self.headings), self.target, self.episode, self.step_rotations,
+            self.previous_distance, self.step_reward, self.rng,
+        )  # fmt: skip
+        rows: list[tuple[tuple[int, int], int, bool]] = []
+        try:
+            self.rng = rng = np.random.default_rng([EVALUATION_SEED, 1])
+            for k in range(episodes):
+                self.target = cells[k % len(cells)]
+                self.headings[:] = self.arm.initial_headings
+                self.update_pose()
+                self.episode = EpisodeStats()  # rotate() counts the root's turns here
+                steps, reached = 0, False
+                while not reached and steps < self.max_episode_steps:
+                    self.step_rotations = [0] * self.n_segments
+                    # As activation.act() does, without TDLearner.start: no pair, no trace.
+                    if simultaneous:
+                        actions = [
+                            policy.select(agent.learner.values, agent.observe(), rng)[0]
+                            for agent in agents
+                        ]
+                        for agent, action in zip(agents, actions, strict=True):
+                            agent.perform(action)
+                    else:
+                        for agent in agents:
+                            agent.perform(
+                                policy.select(agent.learner.values, agent.observe(), rng)[0]
+                            )
+                    self.update_pose()
+                    steps += 1
+                    reached = self.reached()
+                rows.append((self.target, steps, reached))
+        finally:
+            (
+                self.headings[:], self.target, self.episode, self.step_rotations,
+                self.previous_distance, self.step_reward, self.rng,
+            ) = saved  # fmt: skip
+            self.update_pose()
+        frame = pd.DataFrame(rows, columns=["target", "Steps", "Success"])
+        return frame.astype({"Steps": np.int64, "Success": bool})
+
+    def _evaluation_targets(self, targets: Any, episodes: int) -> list[tuple[int, int]]:
+        """The cells of :meth:`evaluate`, checked."""
+        if targets is None:
+            if not self.arm.other_cell_reachable():
+                raise ValueError(
+                    f"targets=None draws cells other than the start cell; with grid_size="
+                    f"{self.grid_size} the {self.n_segments}-segment arm has none: give targets"
+                )
+            rng = np.random.default_rng([EVALUATION_SEED, 0])
+            return [self.arm.draw_target(rng) for _ in range(episodes)]
+        if isinstance(targets, str) or not isinstance(targets, Iterable):
+            raise TypeError(
+                f"targets must be None or a list of (column, row) cells, got {targets!r}"
+            )
+        targets = list(targets)
+        if not targets:
+            raise ValueError("targets must hold at least one (column, row) cell, or be None")
+        cells = []
+        for k, cell in enumerate(targets):
+            if cell is None or isinstance(cell, str):
+                raise ValueError(f"targets[{k}] must be a (column, row) cell, got {cell!r}")
+            try:
+                cells.append(self.arm.check_target(cell))
+            except (TypeError, ValueError) as error:
+                raise type(error)(f"targets[{k}]: {error}") from None
+        return cells
 
     def restart_episode(self) -> None:
         """Start the current episode over from the initial pose (traces cleared, same target)."""

@@ -253,6 +253,18 @@ def draw_target(
     return False, -1, -1
 
 
+def slip_action(rng: Any, action: int, noise: float, n_actions: int) -> int:
+    """The action performed when ``action`` was chosen, under action noise ``noise``.
+
+    One ``rng.random()``; below ``noise`` the action slips to a uniformly random one of the
+    ``n_actions`` (one ``rng.integers(0, n_actions)``; it may be ``action`` itself), which keeps
+    the noise unbiased: no rotation is favoured, and every pose stays as reachable.
+    """
+    if rng.random() < noise:
+        return int(rng.integers(0, n_actions))
+    return action
+
+
 # --------------------------------------------------------------------- states and rewards
 def link_orientation(headings: Any, index: int) -> int:
     """A segment's state: the absolute heading of the link it rotates (the next one)."""

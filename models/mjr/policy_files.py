@@ -44,6 +44,8 @@ class PolicyFiles:
                 "traces": self.traces,
                 "policy": self.policy_name,
                 "temperature": self.temperature,
+                "feedback_reward": self.feedback_reward,
+                "action_noise": self.action_noise,
             },
             "state_encoder": repr(self.state_encoder),
             "reward": repr(self.reward_function),

@@ -25,6 +25,14 @@ def edge_params(algorithm, traces, joint_rule):
     )  # fmt: skip
 
 
+def assert_errors_finite(algorithm, rows):
+    """Finite RTD errors; NaN for the algorithm that learns nothing (it measures no error)."""
+    if ALGORITHMS[algorithm].wiring.learns:
+        assert np.isfinite(rows.MeanRTDError).all()
+    else:
+        assert rows.MeanRTDError.isna().all()
+
+
 def max_abs_value(arm):
     if arm.joint_agent is not None:
         return max(abs(v) for *_, v in arm.joint_agent.learner.values.items())
@@ -42,7 +50,7 @@ def test_every_algorithm_at_the_edge_is_finite_and_equal_on_both_engines(algorit
     result = run_compiled(3, **params)
     pd.testing.assert_frame_equal(result.episodes, rows, check_exact=True)
     assert math.isfinite(max_abs_value(arm))
-    assert np.isfinite(rows.MeanRTDError).all()
+    assert_errors_finite(algorithm, rows)
     if ALGORITHMS[algorithm].rule in LAMBDA_RULES:
         assert rows.GuardSteps.sum() > 0  # the edge is where the guard works
 
@@ -58,7 +66,7 @@ def test_long_edge_runs_stay_finite_and_grow_at_most_by_the_rewards(algorithm):
         biggest = float(np.abs(result.tables[0].values).max())
     else:
         biggest = max(float(np.abs(t).max()) for t in result.tables)
-    assert np.isfinite(result.episodes.MeanRTDError).all()
+    assert_errors_finite(algorithm, result.episodes)
     # Each message carries |r| ≤ 10 + the arm's diameter; a learner hears at most 4 per step,
     # and the range widens by those |r| at most, step after step.
     steps = int(result.episodes.Steps.sum())

@@ -44,6 +44,8 @@ PARAMETERS = {
     "policy": st.sampled_from(["epsilon-greedy", "softmax", "greedy"]),
     "temperature": st.one_of(st.floats(-1, 5), st.just(math.inf)),
     "joint_rule": st.sampled_from([*RULES, "td"]),
+    "feedback_reward": st.one_of(st.sampled_from(["all", "terminal", "none"]), junk),
+    "action_noise": unit,
 }
 
 
@@ -67,6 +69,8 @@ VALID = {
     "policy": st.sampled_from(["epsilon-greedy", "softmax"]),
     "temperature": st.floats(1e-3, 100),
     "joint_rule": st.sampled_from(list(RULES)),
+    "feedback_reward": st.sampled_from(["all", "terminal"]),
+    "action_noise": closed_unit,
 }
 
 
@@ -86,7 +90,10 @@ def run_bounded(arm):
         arm.step()
     values = list(all_values(arm))
     assert all(math.isfinite(v) for v in values)
-    assert math.isfinite(arm.episode.rtd_error_sum)
+    if arm.learns:
+        assert math.isfinite(arm.episode.rtd_error_sum)
+    else:  # the "random" algorithm measures no RTD error
+        assert math.isnan(arm.episode.rtd_error_sum) or arm.episode.steps == 0
     assert all(math.isfinite(c) for point in arm.joint_positions for c in point)
 
 
