@@ -309,6 +309,18 @@ def draw_target(
     return False, -1, -1
 
 
+def slip_action(rng: Any, action: int, noise: float, n_actions: int) -> int:
+    """The action performed when ``action`` was chosen, under action noise ``noise``.
+
+    One ``rng.random()``; below ``noise`` the action slips to a uniformly random one of the
+    ``n_actions`` (one ``rng.integers(0, n_actions)``; it may be ``action`` itself), which keeps
+    the noise unbiased: no rotation is favoured, and every pose stays as reachable.
+    """
+    if rng.random() < noise:
+        return int(rng.integers(0, n_actions))
+    return action
+
+
 # --------------------------------------------------------------------- states and rewards
 def pivot_frame(
     headings: Any,

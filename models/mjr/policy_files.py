@@ -50,6 +50,8 @@ class PolicyFiles:
                 # Named encoders and rewards are rebuilt by name; objects are only compared.
                 "state_encoder_name": self.state_encoder_name,
                 "reward_name": self.reward_name,
+                "feedback_reward": self.feedback_reward,
+                "action_noise": self.action_noise,
             },
             "state_encoder": repr(self.state_encoder),
             "reward": repr(self.reward_function),

@@ -50,6 +50,8 @@ PARAMETERS = {
     "reward": st.one_of(st.sampled_from(["distance", "sparse", "step-cost", "dense"]), junk),
     "initial_pose": st.one_of(st.sampled_from(["straight", "random", "curled"]), junk),
     "cell_size": st.one_of(st.floats(-1, 12), st.sampled_from([1e-7, math.nan]), junk),
+    "feedback_reward": st.one_of(st.sampled_from(["all", "terminal", "none"]), junk),
+    "action_noise": unit,
 }
 
 
@@ -76,6 +78,8 @@ VALID = {
     "state_encoder": st.sampled_from([None, "link-orientation", "pose", "target-relative"]),
     "reward": st.sampled_from([None, "distance", "sparse", "step-cost"]),
     "initial_pose": st.sampled_from(["straight", "random"]),
+    "feedback_reward": st.sampled_from(["all", "terminal"]),
+    "action_noise": closed_unit,
 }
 
 
@@ -95,7 +99,10 @@ def run_bounded(arm):
         arm.step()
     values = list(all_values(arm))
     assert all(math.isfinite(v) for v in values)
-    assert math.isfinite(arm.episode.rtd_error_sum)
+    if arm.learns:
+        assert math.isfinite(arm.episode.rtd_error_sum)
+    else:  # the "random" algorithm measures no RTD error
+        assert math.isnan(arm.episode.rtd_error_sum) or arm.episode.steps == 0
     assert all(math.isfinite(c) for point in arm.joint_positions for c in point)
 
 
