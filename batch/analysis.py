@@ -192,11 +192,15 @@ def wilson(successes: int, n: int) -> tuple[float, float, float]:
     return _containing(p, low, high)
 
 
-def _fmt(estimate: tuple[float, float, float], digits: int = 2) -> str:
+def format_estimate(estimate: tuple[float, float, float], digits: int = 2) -> str:
+    """``mean [low, high]`` with ``digits`` decimals, or "–" for NaN."""
     mean, low, high = estimate
     if math.isnan(mean):
         return "–"
     return f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+_fmt = format_estimate
 
 
 def swept_parameters(runs: pd.DataFrame) -> list[str]:

@@ -217,7 +217,18 @@ def _read_config(path: Path) -> dict[str, Any]:
             f"--config {path}: parameters must be a table ([parameters] then NAME = [values…] "
             f"lines), got {type(config['parameters']).__name__} {config['parameters']!r}"
         )
+    parameters = config.get("parameters")
+    if isinstance(parameters, dict):
+        # TOML has no null: "none" stands for None, as it does in --param NAME=none.
+        config["parameters"] = {
+            name: [_none(v) for v in values] if isinstance(values, list) else _none(values)
+            for name, values in parameters.items()
+        }
     return config
+
+
+def _none(value: Any) -> Any:
+    return None if isinstance(value, str) and value.strip().lower() in {"none", "null"} else value
 
 
 def _stored_sweep(out: Path) -> dict[str, Any]:
@@ -390,8 +401,13 @@ def _main(args: argparse.Namespace) -> int:
             return _run(args, {}, report=False)
         result = write_report(args.data, args.out, reproduction=args.reproduction)
         print(markdown_table(result["summary"]))
-        for claim in result["claims"]:
-            print(f"({claim.key}) {claim.verdict}: {claim.statement}")
+        claims = result["claims"]
+        # One set of claims per task variant when the sweep crossed several.
+        for task, task_claims in claims.items() if isinstance(claims, dict) else [(None, claims)]:
+            if task is not None:
+                print(f"under {task}:")
+            for claim in task_claims:
+                print(f"({claim.key}) {claim.verdict}: {claim.statement}")
         print(f"mesa-rtd: {len(result['files'])} files written to {args.out or args.data}")
         return 0
     except (ValueError, TypeError, OSError) as error:

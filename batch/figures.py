@@ -4,7 +4,8 @@ Figures are built with matplotlib's object API (no pyplot), so drawing them neve
 caller's backend, in a notebook or a worker process. Holds :func:`write_figures` (that is,
 :func:`make_figures` then :func:`save_figures`) and one function per figure, each returning
 its ``Figure``: :func:`rtd_error_per_episode` (the paper's Fig. 8),
-:func:`success_and_convergence`, :func:`deadlock_rate` and :func:`behaviour`.
+:func:`success_and_convergence`, :func:`deadlock_rate` and :func:`behaviour`; and
+:func:`reward_split`, the k by which a split-reward learner's RTD errors are rescaled.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from matplotlib.figure import Figure
 from scipy import stats
 
 from batch.analysis import mean_ci, swept_parameters, wilson
+from models.mjr.algorithms import ALGORITHMS
 
 _STYLE = {"jal": {"color": "black", "linestyle": "--"}}
 #: Episodes in the running mean of the RTD-error curves.
@@ -54,35 +56,123 @@ def _save(figure: Figure, out: Path, name: str) -> list[Path]:
     return paths
 
 
+def reward_split(algorithm: str, n_segments: int, max_influence_distance: int | None = None) -> int:
+    """How many learners share the environment's reward equally (1 where none is split).
+
+    Read from the algorithm's wiring (:attr:`models.mjr.algorithms.Wiring.split_reward`), not its
+    name, the way :class:`mesa_rtd.InfluenceActivation` splits it: among the environment-facing
+    learners, those no learner downstream feeds back to: all ``n_segments − 1`` segment learners
+    when no feedback travels (``local-joint``: k = n_segments − 1), the one next to the terminal
+    when it does, and the one joint learner of a joint wiring. A name that is not a built-in
+    algorithm (a notebook's own rule) is taken to get the whole reward.
+
+    Args:
+        algorithm: The ``algorithm`` column of a sweep's row.
+        n_segments: The arm's segments (its learners are ``n_segments − 1``).
+        max_influence_distance: The run's ``max_influence_distance`` (``None``: no limit).
+
+    Returns:
+        k ≥ 1: each environment-facing learner hears 1/k of the step's reward.
+    """
+    spec = ALGORITHMS.get(algorithm)
+    if spec is None or not spec.wiring.split_reward:
+        return 1
+    if spec.wiring.joint or spec.influence_distance(max_influence_distance) != 0:
+        return 1
+    return n_segments - 1
+
+
+def _learns(algorithm: str) -> bool:
+    spec = ALGORITHMS.get(algorithm)
+    return spec is None or spec.wiring.learns
+
+
+def _max_influence_distance(group: pd.DataFrame) -> int | None:
+    # Constant within a variant: either swept (and part of the variant's name) or fixed.
+    if "max_influence_distance" not in group:
+        return None
+    value = group["max_influence_distance"].iloc[0]
+    return None if pd.isna(value) else int(value)
+
+
+def _mean_ci_curve(ax, table: pd.DataFrame, label: str, style: dict) -> None:
+    """Mean over seeds (columns) of each seed's running mean, with its 95% t interval."""
+    # Each seed's curve is smoothed over SMOOTHING episodes before the mean over seeds.
+    table = table.rolling(SMOOTHING, min_periods=1).mean()
+    mean = table.mean(axis=1)
+    seeds = table.count(axis=1)
+    sem = table.std(axis=1, ddof=1) / np.sqrt(seeds)
+    half = stats.t.ppf(0.975, np.maximum(seeds - 1, 1)) * sem.fillna(0)
+    line = ax.plot(mean.index, mean, label=label, linewidth=1.2, **style)
+    lower = np.maximum(mean - half, 0.0)
+    ax.fill_between(mean.index, lower, mean + half, alpha=0.15, color=line[0].get_color())
+
+
 def rtd_error_per_episode(frame: pd.DataFrame) -> Figure:
-    """Mean |RTD error| per episode, mean and 95% CI over seeds, one panel per n_segments."""
+    """|RTD error| per agent against the episode (the paper's Fig. 8), two panels per n_segments.
+
+    ``MeanRTDError`` is, per episode, the sum over its steps of the mean |RTD error| over the
+    learning agents (each agent's weighted mean over the messages it learned from), divided by
+    ``Steps`` (:class:`models.mjr.episodes.EpisodeStats`). So ``MeanRTDError × Steps`` is the
+    episode's total |RTD error| of the average agent: the mean over learners of each learner's
+    sum over the episode's steps, the paper's "average RTD error for one agent per episode".
+
+    For each n_segments, the left panel plots that total and the right one the per-step mean
+    ``MeanRTDError``; each curve is the mean over seeds of each seed's running mean over
+    :data:`SMOOTHING` episodes, with a 95% t interval. Where the reward is split among k
+    learners (:func:`reward_split`: ``local-joint``, k = n_segments − 1), each learner's values,
+    and so its errors, are 1/k of those of a learner that hears the whole reward, so its errors
+    are multiplied by k in both panels to put it in the same units as the others; its legend
+    entry says ``×k`` and the panel's title gives k. Algorithms that do not learn (``random``,
+    whose error is NaN) are left out, and so are rows without an error.
+
+    Args:
+        frame: A sweep's rows, one per run and episode (``run``, ``algorithm``, ``n_segments``,
+            ``Episode``, ``Steps``, ``MeanRTDError``; a ``variant`` column is added if missing).
+
+    Returns:
+        The figure: for the i-th arm size, ``axes[2i]`` holds the totals and ``axes[2i + 1]`` the
+        per-step means, each titled ``"<n> segments: total …"`` / ``"<n> segments: mean …"``.
+    """
     frame = frame if "variant" in frame else with_variants(frame, frame)
     sizes = sorted(frame["n_segments"].unique())
-    columns = min(3, len(sizes))
-    rows = -(-len(sizes) // columns)
-    figure = Figure(figsize=(5 * columns, 3.6 * rows), layout="constrained")
-    axes = figure.subplots(rows, columns, squeeze=False, sharex=True)
-    for ax, n in zip(axes.flat, sizes, strict=False):
-        for algorithm, group in frame[frame["n_segments"] == n].groupby("variant"):
-            table = group.pivot_table(index="Episode", columns="run", values="MeanRTDError")
-            # Each seed's curve is smoothed over SMOOTHING episodes before the mean over seeds.
-            table = table.rolling(SMOOTHING, min_periods=1).mean()
-            mean = table.mean(axis=1)
-            seeds = table.count(axis=1)
-            sem = table.std(axis=1, ddof=1) / np.sqrt(seeds)
-            half = stats.t.ppf(0.975, np.maximum(seeds - 1, 1)) * sem.fillna(0)
-            line = ax.plot(mean.index, mean, label=algorithm, linewidth=1.2, **_style(algorithm))
-            lower = np.maximum(mean - half, 0.0)
-            ax.fill_between(mean.index, lower, mean + half, alpha=0.15, color=line[0].get_color())
-        ax.set_title(f"{n} segments")
-        ax.set_xlabel("episode")
-        ax.set_ylabel("mean |RTD error|")
-    for ax in list(axes.flat)[len(sizes) :]:
+    pairs = min(2, len(sizes))  # (total, per step) pairs side by side in a row
+    rows = -(-len(sizes) // pairs)
+    figure = Figure(figsize=(4.4 * 2 * pairs, 3.4 * rows), layout="constrained")
+    axes = figure.subplots(rows, 2 * pairs, squeeze=False, sharex=True)
+    learning = frame[frame["algorithm"].astype(str).map(_learns)]
+    learning = learning[learning["MeanRTDError"].notna()]
+    for index, n in enumerate(sizes):
+        total_ax, step_ax = axes.flat[2 * index], axes.flat[2 * index + 1]
+        splits = set()
+        for variant, group in learning[learning["n_segments"] == n].groupby("variant"):
+            algorithm = str(group["algorithm"].iloc[0])
+            k = reward_split(algorithm, int(n), _max_influence_distance(group))
+            label = f"{variant} ×k" if k != 1 else str(variant)
+            if k != 1:
+                splits.add(k)
+            error = group["MeanRTDError"] * k
+            table = group.assign(total=error * group["Steps"], step=error).pivot_table(
+                index="Episode", columns="run", values=["total", "step"]
+            )
+            style = _style(algorithm)
+            _mean_ci_curve(total_ax, table["total"], label, style)
+            _mean_ci_curve(step_ax, table["step"], label, style)
+        scaled = f" (split reward: ×k, k = {', '.join(map(str, sorted(splits)))})" if splits else ""
+        total_ax.set_title(f"{n} segments: total per episode{scaled}", fontsize=9)
+        step_ax.set_title(f"{n} segments: mean per step{scaled}", fontsize=9)
+        total_ax.set_ylabel("Σ over steps of |RTD error| per agent")
+        step_ax.set_ylabel("mean |RTD error| per agent and step")
+        for ax in (total_ax, step_ax):
+            ax.set_xlabel("episode")
+    for ax in list(axes.flat)[2 * len(sizes) :]:
         ax.set_visible(False)
-    axes.flat[0].legend(fontsize=7)
+    if axes.flat[0].get_legend_handles_labels()[0]:  # nothing learned: no legend, no warning
+        axes.flat[0].legend(fontsize=7)
     figure.suptitle(
-        "Average RTD error per agent per episode (cf. the paper's Fig. 8): mean over seeds of "
-        f"{SMOOTHING}-episode running means, 95% CI"
+        "Average RTD error for one agent per episode (cf. the paper's Fig. 8): total over the "
+        "episode (left) and mean per step (right); mean over seeds of "
+        f"{SMOOTHING}-episode running means, 95% CI; split-reward learners ×k"
     )
     return figure
 

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from batch import analysis
+from batch import analysis, variants
 from batch.figures import make_figures, save_figures
 from batch.store import _file_mode, _make_folders, _reason, _remove_folders
 from models.mjr.algorithms import ALGORITHMS
@@ -314,10 +314,17 @@ def write_report(
     frame, meta = read_sweep(data, reproduction=reproduction is not None)
     runs = analysis.per_run(frame)
     table = analysis.summary(runs)
-    claims = analysis.claims(runs)
+    tasks = variants.tasks(runs)
+    if len(tasks) > 1:
+        # Claims pooled over different tasks would mix them: one set per task, read with the
+        # paper's rule (no limit on the influence distance).
+        claims = {task: analysis.claims(subset) for task, subset in tasks.items()}
+    else:
+        claims = analysis.claims(runs)
+    study = variants.markdown(runs, markdown_table) if variants.applies(runs) else None
     figures = make_figures(frame, runs)
-    files = _write_files(out, figures, runs, table, meta, claims, reproduction)
-    return {"summary": table, "runs": runs, "claims": claims, "files": files}
+    files = _write_files(out, figures, runs, table, meta, (claims, study), reproduction)
+    return {"summary": table, "runs": runs, "claims": claims, "study": study, "files": files}
 
 
 def _not_regular(path: Path) -> bool:
@@ -331,7 +338,7 @@ def _write_files(
     runs: pd.DataFrame,
     table: pd.DataFrame,
     meta: dict[str, Any],
-    claims: list,
+    claims: tuple[list | dict[str, list], str | None],
     reproduction: Path | None,
 ) -> list[Path]:
     """Write the report all or nothing: into a hidden folder in ``out``, then renamed in place.
@@ -360,7 +367,7 @@ def _write_files(
             if target.is_dir() or _not_regular(target):
                 raise ValueError(f"--out {out}: {target} is not a regular file; move it away")
         if reproduction is not None:
-            text = _reproduction(meta, table, claims, files, reproduction.parent)
+            text = _reproduction(meta, table, *claims, files, reproduction.parent)
             try:
                 handle, name = tempfile.mkstemp(
                     dir=reproduction.parent, prefix=f".{reproduction.name}.", suffix=".tmp"
@@ -412,8 +419,27 @@ def _sweep_command(sweep: dict[str, Any], engine: str | None) -> str:
     return " \\\n    ".join(parts)
 
 
+def _claim_lines(claims: list, level: str = "###") -> list[str]:
+    lines = []
+    for claim in claims:
+        lines += [
+            f"{level} ({claim.key}) {claim.statement}",
+            "",
+            f"**Verdict: {_VERDICT_MARK.get(claim.verdict, claim.verdict)}**",
+            "",
+            claim.evidence,
+            "",
+        ]
+    return lines
+
+
 def _reproduction(
-    meta: dict[str, Any], table: pd.DataFrame, claims: list, files: list[Path], base: Path
+    meta: dict[str, Any],
+    table: pd.DataFrame,
+    claims: list | dict[str, list],
+    study: str | None,
+    files: list[Path],
+    base: Path,
 ) -> str:
     sweep = meta["sweep"]
     figures = [f for f in files if f.suffix == ".png"]
@@ -456,13 +482,23 @@ def _reproduction(
         "## The claims",
         "",
     ]
-    for claim in claims:
+    if isinstance(claims, dict):
         lines += [
-            f"### ({claim.key}) {claim.statement}",
+            "Each task variant separately, with the paper's rule (no limit on the influence "
+            "distance).",
             "",
-            f"**Verdict: {_VERDICT_MARK.get(claim.verdict, claim.verdict)}**",
+        ]
+        for task, task_claims in claims.items():
+            lines += [f"### Under {task}", "", *_claim_lines(task_claims, "####")]
+    else:
+        lines += _claim_lines(claims)
+    if study is not None:
+        lines += [
+            "## Does coordination matter, and does RTD beat the learners without messages?",
             "",
-            claim.evidence,
+            variants.METHOD,
+            "",
+            study,
             "",
         ]
     lines += ["## Summary table", "", markdown_table(table), "", "## Figures", ""]

@@ -1,5 +1,7 @@
 """``feedback_reward``, ``action_noise`` and the ``random`` algorithm from the command line."""
 
+import json
+
 import pandas as pd
 import pytest
 
@@ -101,3 +103,16 @@ def test_the_rtd_error_trend_leaves_out_the_arm_that_measures_none(tmp_path, cap
     claims = {claim.key: claim for claim in write_report(tmp_path / "o")["claims"]}
     assert "- rtd-q:" in claims["a"].evidence and "- jal:" in claims["a"].evidence
     assert "- random:" not in claims["a"].evidence
+
+
+def test_toml_none_stands_for_none(tmp_path):
+    # TOML has no null: "none" is None there, as in --param NAME=none.
+    config = tmp_path / "s.toml"
+    config.write_text(
+        'algorithms = ["rtd-q"]\nn_segments = [3]\nseeds = 1\nepisodes = 1\n'
+        '[parameters]\nmax_influence_distance = ["none", 1]\n'
+    )
+    out = tmp_path / "o"
+    assert main(["sweep", "--config", str(config), "--processes", "1", "--out", str(out)]) == 0
+    stored = json.loads((out / "sweep.json").read_text())["sweep"]["parameters"]
+    assert stored == {"max_influence_distance": [None, 1]}

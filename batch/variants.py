@@ -1,0 +1,231 @@
+"""The task-variant study: whether coordination matters, and whether RTD beats no messages.
+
+Holds the tables of issue 14's study (``batch/variants.toml``), computed from :func:`per_run
+<batch.analysis.per_run>`'s one row per run:
+
+* :func:`coordination` — per task variant and arm size, the best *coordinating* learner (an
+  RTD rule, plain RTD with ``max_influence_distance=1``, or JAL) against each learner that
+  exchanges no information (``independent-q``, ``local-joint``), beside the ``random`` floor.
+* :func:`rtd_against_no_messages` — the best RTD learner against the better of the two.
+* :func:`markdown` — both, with a verdict per task, as a REPRODUCTION section.
+
+A task variant is one value of every swept parameter except ``max_influence_distance``, which
+belongs to the learner: ``rtd-q`` with ``max_influence_distance=1`` is plain RTD (eq. 4–5).
+Learners that send no messages are the same run whatever that parameter says, so their copies
+are left out.
+
+The measure is the final-window success rate of each run (:mod:`batch.analysis`), the test a
+one-sided Mann–Whitney U over seeds. Picking the best of k candidates and then testing it
+favours the candidate, so its p-value is multiplied by k (Bonferroni); "matters" needs
+p < 0.05 against each no-message learner and a higher mean.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import pandas as pd
+from scipy import stats
+
+from batch.analysis import RTD_VARIANTS, format_estimate, mean_ci, swept_parameters, wilson
+
+#: Learners that exchange no information: each hears only the reward.
+NO_MESSAGES = ("independent-q", "local-joint")
+#: The significance level of every verdict.
+LEVEL = 0.05
+_LEARNER_PARAMETER = "max_influence_distance"
+
+
+def _sends_messages(algorithm: str) -> bool:
+    return algorithm in RTD_VARIANTS
+
+
+def with_learners(runs: pd.DataFrame) -> pd.DataFrame:
+    """``runs`` with ``learner`` and ``task`` columns and the duplicate copies left out."""
+    tasks = [p for p in swept_parameters(runs) if p != _LEARNER_PARAMETER]
+    runs = runs.copy()
+    limited = (
+        runs[_LEARNER_PARAMETER].map(lambda v: v is not None and not pd.isna(v))
+        if _LEARNER_PARAMETER in runs
+        else pd.Series(False, index=runs.index)
+    )
+    sends = runs["algorithm"].map(_sends_messages)
+    runs = runs[sends | ~limited].copy()
+    limited = limited[runs.index]
+    runs["learner"] = runs["algorithm"].astype(str)
+    if limited.any():
+        distance = runs.loc[limited, _LEARNER_PARAMETER].map(lambda v: f"{int(v)}")
+        runs.loc[limited, "learner"] += " max_influence_distance=" + distance
+    if tasks:
+        runs["task"] = runs[tasks].apply(
+            lambda row: ", ".join(f"{name}={row[name]}" for name in tasks), axis=1
+        )
+    else:
+        runs["task"] = "the sweep's task"
+    return runs
+
+
+#: How the tables are read, for the report.
+METHOD = (
+    "A task variant is one value of each swept parameter but `max_influence_distance` (which "
+    "belongs to the learner: `rtd-q max_influence_distance=1` is plain RTD, eq. 4–5). Per task "
+    "and n, the best coordinating learner (an RTD rule or JAL, by mean final-window success, "
+    "fewer steps breaking ties) is tested against `independent-q` and against `local-joint` "
+    "(one-sided Mann–Whitney U over seeds on the final-window success rate, p multiplied by "
+    "the number of candidates it was picked from); coordination *matters* where it is higher "
+    "than both at p < 0.05. The best RTD learner is tested the same way against the better of "
+    "the two no-message learners. Success is mean [95% t-interval] over seeds; `random "
+    "converged` is the share of the `random` floor's runs meeting the convergence criterion "
+    "(Wilson 95%), which no criterion worth the name lets it meet."
+)
+
+
+def applies(runs: pd.DataFrame) -> bool:
+    """Whether the sweep holds the learners the study compares (the floor and both baselines)."""
+    present = set(runs["algorithm"])
+    return {"random", *NO_MESSAGES} <= present and bool(present & {"jal", *RTD_VARIANTS})
+
+
+def tasks(runs: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """The runs of each task variant with the paper's rule (no influence-distance limit)."""
+    learners = with_learners(runs)
+    paper_rule = learners[learners["learner"] == learners["algorithm"]]
+    return {task: runs.loc[group.index] for task, group in paper_rule.groupby("task", sort=True)}
+
+
+def _greater(a: pd.Series, b: pd.Series) -> float:
+    """One-sided Mann–Whitney p-value for "a tends to be larger than b"."""
+    if a.empty or b.empty:
+        return math.nan
+    if a.nunique() == 1 and b.nunique() == 1 and a.iloc[0] == b.iloc[0]:
+        return 1.0  # every run equal: no evidence either way (scipy would give NaN)
+    return float(stats.mannwhitneyu(a, b, alternative="greater").pvalue)
+
+
+def _best(group: pd.DataFrame, learners: list[str]) -> str | None:
+    """The learner with the highest mean success (fewer final steps breaks a tie)."""
+    scores = [
+        (
+            group.loc[group["learner"] == name, "success_rate"].mean(),
+            -group.loc[group["learner"] == name, "final_steps"].mean(),
+            name,
+        )
+        for name in learners
+        if (group["learner"] == name).any()
+    ]
+    return max(scores)[2] if scores else None
+
+
+def _success(group: pd.DataFrame, learner: str) -> pd.Series:
+    return group.loc[group["learner"] == learner, "success_rate"]
+
+
+def _cell(values: pd.Series) -> str:
+    return format_estimate(mean_ci(values, 0.0, 1.0)) if len(values) else "–"
+
+
+def coordination(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per task and n_segments: the best coordinating learner against the no-message ones.
+
+    Args:
+        runs: :func:`batch.analysis.per_run`'s table of a sweep.
+
+    Returns:
+        One row per task × n_segments with each learner's mean success [95% CI], the best
+        coordinating learner, its Bonferroni-adjusted p against each no-message learner,
+        ``matters`` (bool) and the share of ``random`` runs that converged.
+    """
+    runs = with_learners(runs)
+    coordinating = sorted(
+        name
+        for name in runs["learner"].unique()
+        if name == "jal" or name.split(" ")[0] in RTD_VARIANTS
+    )
+    rows = []
+    for (task, n), group in runs.groupby(["task", "n_segments"], sort=True):
+        best = _best(group, coordinating)
+        row = {"task": task, "n_segments": n, "best coordinating": best or "–"}
+        mine = _success(group, best) if best else pd.Series(dtype=float)
+        row["its success"] = _cell(mine)
+        verdicts = []
+        for other in NO_MESSAGES:
+            theirs = _success(group, other)
+            row[f"{other} success"] = _cell(theirs)
+            p = min(1.0, _greater(mine, theirs) * len(coordinating))
+            row[f"p vs {other}"] = p
+            verdicts.append(p < LEVEL and mine.mean() > theirs.mean())
+        random = group[group["learner"] == "random"]
+        row["random success"] = _cell(random["success_rate"])
+        row["random converged"] = (
+            format_estimate(wilson(int(random["converged"].sum()), len(random)))
+            if len(random)
+            else "–"
+        )
+        row["matters"] = bool(best) and all(verdicts)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def rtd_against_no_messages(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per task and n_segments: the best RTD learner against the better no-message learner."""
+    runs = with_learners(runs)
+    rtd = sorted(name for name in runs["learner"].unique() if name.split(" ")[0] in RTD_VARIANTS)
+    rows = []
+    for (task, n), group in runs.groupby(["task", "n_segments"], sort=True):
+        best = _best(group, rtd)
+        other = _best(group, list(NO_MESSAGES))
+        if best is None or other is None:
+            continue
+        mine, theirs = _success(group, best), _success(group, other)
+        p = min(1.0, _greater(mine, theirs) * len(rtd))
+        rows.append(
+            {
+                "task": task,
+                "n_segments": n,
+                "best RTD": best,
+                "its success": _cell(mine),
+                "best no-message": other,
+                "their success": _cell(theirs),
+                "p (RTD better)": p,
+                "RTD better": p < LEVEL and mine.mean() > theirs.mean(),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _sizes(frame: pd.DataFrame, column: str) -> str:
+    sizes = frame.loc[frame[column], "n_segments"].tolist()
+    return ", ".join(map(str, sizes)) if sizes else "none"
+
+
+def markdown(runs: pd.DataFrame, table_of: Callable[[pd.DataFrame], str]) -> str:
+    """The study as markdown: a verdict per task, then both tables (``table_of`` renders one)."""
+    matters = coordination(runs)
+    rtd = rtd_against_no_messages(runs)
+    lines = [
+        "| task | coordination matters at n = | RTD beats no messages at n = |",
+        "|---|---|---|",
+    ]
+    for task, group in matters.groupby("task", sort=True):
+        rtd_rows = rtd[rtd["task"] == task]
+        lines.append(f"| {task} | {_sizes(group, 'matters')} | {_sizes(rtd_rows, 'RTD better')} |")
+    shown = matters.copy()
+    for column in ("p vs independent-q", "p vs local-joint"):
+        shown[column] = shown[column].map(lambda p: f"{p:.2g}")
+    rtd_shown = rtd.copy()
+    rtd_shown["p (RTD better)"] = rtd_shown["p (RTD better)"].map(lambda p: f"{p:.2g}")
+    return "\n".join(
+        [
+            *lines,
+            "",
+            "### Does coordination matter? The best coordinating learner against each learner "
+            "that exchanges no messages",
+            "",
+            table_of(shown),
+            "",
+            "### Does RTD beat the learners that exchange no messages?",
+            "",
+            table_of(rtd_shown),
+        ]
+    )
