@@ -30,6 +30,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from models.mjr.algorithms import ALGORITHMS
+
 GROUP = ["algorithm", "n_segments"]
 #: The per-run measures :func:`per_run` adds.
 _MEASURES = (
@@ -43,6 +45,8 @@ _MEASURES = (
     "deadlocked",
     "first_rtd_error",
     "final_rtd_error",
+    "first_rtd_error_total",
+    "final_rtd_error_total",
     "straightness",
     "root_rotation",
     "root_rotation_per_step",
@@ -74,6 +78,32 @@ def convergence_episode(
     return int(hits[0]) + 1 if hits.size else None
 
 
+def reward_split(algorithm: str, n_segments: int, max_influence_distance: int | None = None) -> int:
+    """How many learners share the environment's reward equally (1 where none is split).
+
+    Read from the algorithm's wiring (:attr:`models.mjr.algorithms.Wiring.split_reward`), not its
+    name, the way :class:`mesa_rtd.InfluenceActivation` splits it: among the environment-facing
+    learners, those no learner downstream feeds back to: all ``n_segments − 1`` segment learners
+    when no feedback travels (``local-joint``: k = n_segments − 1), the one next to the terminal
+    when it does, and the one joint learner of a joint wiring. A name that is not a built-in
+    algorithm (a notebook's own rule) is taken to get the whole reward.
+
+    Args:
+        algorithm: The ``algorithm`` column of a sweep's row.
+        n_segments: The arm's segments (its learners are ``n_segments − 1``).
+        max_influence_distance: The run's ``max_influence_distance`` (``None``: no limit).
+
+    Returns:
+        k ≥ 1: each environment-facing learner hears 1/k of the step's reward.
+    """
+    spec = ALGORITHMS.get(algorithm)
+    if spec is None or not spec.wiring.split_reward:
+        return 1
+    if spec.wiring.joint or spec.influence_distance(max_influence_distance) != 0:
+        return 1
+    return n_segments - 1
+
+
 def per_run(frame: pd.DataFrame, *, max_episode_steps: int = 1000) -> pd.DataFrame:
     """One row per run with the measures defined in this module's docstring.
 
@@ -95,6 +125,12 @@ def per_run(frame: pd.DataFrame, *, max_episode_steps: int = 1000) -> pd.DataFra
         )
         converged_at = convergence_episode(success, run["Steps"].to_numpy(), limit)
         won = tail[tail["Success"]]
+        split = reward_split(
+            str(run["algorithm"].iloc[0]),
+            int(run["n_segments"].iloc[0]),
+            run["max_influence_distance"].iloc[0] if "max_influence_distance" in run else None,
+        )
+        total = run["MeanRTDError"] * run["Steps"] * split
         straight = won["PathLength"] / won["StraightDistance"].where(won["StraightDistance"] > 0)
         row = {c: run[c].iloc[0] for c in parameter_columns}
         final_deadlocks = float(tail["Deadlock"].mean())
@@ -109,6 +145,10 @@ def per_run(frame: pd.DataFrame, *, max_episode_steps: int = 1000) -> pd.DataFra
             deadlocked=converged_at is None and final_deadlocks >= 0.5,
             first_rtd_error=float(run.head(min(10, episodes))["MeanRTDError"].mean()),
             final_rtd_error=float(tail["MeanRTDError"].mean()),
+            # The paper's Fig. 8 quantity: an episode's total |RTD error| per agent, in the
+            # units of a learner hearing the whole reward (local-joint's is split k ways).
+            first_rtd_error_total=float(total.head(min(10, episodes)).mean()),
+            final_rtd_error_total=float(total.tail(final_window(episodes)).mean()),
             straightness=float(straight.mean()) if len(won) else math.nan,
             root_rotation=float(won["RootRotation"].mean()) if len(won) else math.nan,
             # Per step: longer episodes turn the root more, whatever the behaviour.
@@ -327,25 +367,33 @@ def claim_faster_than_jal(runs: pd.DataFrame) -> Claim:
 def _rtd_error_trend(runs: pd.DataFrame) -> str:
     """Say whether the paper's Fig. 8 quantity, the mean RTD error, falls with learning."""
     lines = [
-        "The paper judges convergence by the mean RTD error (its Fig. 8). Mean |RTD error| per "
-        "agent and step, first 10 episodes → final window, over all runs of each algorithm. "
-        "It is a mean per step: as episodes get shorter, the step that reaches the target "
-        "(with its grand prix) weighs more in it, so a rise alone does not mean worse learning.",
+        "The paper judges convergence by the average RTD error for one agent per episode (its "
+        "Fig. 8): here the episode's total |RTD error| per agent (local-joint's times k, the "
+        "learners its reward is split among), first 10 episodes → final window, over all runs of "
+        "each algorithm; the mean per step beside it. The total falls as episodes get shorter; "
+        "the per-step mean can rise while learning improves, as the arriving step (with its "
+        "grand prix) weighs more in a shorter episode.",
         "",
     ]
     for algorithm, group in runs.groupby("algorithm"):
         if group["final_rtd_error"].isna().all():
             continue  # an algorithm that learns nothing (random) measures no RTD error
-        first = mean_ci(group["first_rtd_error"], 0.0)
-        final = mean_ci(group["final_rtd_error"], 0.0)
-        trend = (
-            "falls"
-            if final[2] < first[1]
-            else "rises"
-            if final[1] > first[2]
-            else "no clear change"
-        )
-        lines.append(f"- {algorithm}: {_fmt(first, 3)} → {_fmt(final, 3)} ({trend})")
+        parts = []
+        for first_column, final_column, digits in (
+            ("first_rtd_error_total", "final_rtd_error_total", 2),
+            ("first_rtd_error", "final_rtd_error", 3),
+        ):
+            first = mean_ci(group[first_column], 0.0)
+            final = mean_ci(group[final_column], 0.0)
+            trend = (
+                "falls"
+                if final[2] < first[1]
+                else "rises"
+                if final[1] > first[2]
+                else "no clear change"
+            )
+            parts.append(f"{_fmt(first, digits)} → {_fmt(final, digits)} ({trend})")
+        lines.append(f"- {algorithm}: total {parts[0]}; per step {parts[1]}")
     return "\n".join(lines)
 
 

@@ -4,8 +4,8 @@ Figures are built with matplotlib's object API (no pyplot), so drawing them neve
 caller's backend, in a notebook or a worker process. Holds :func:`write_figures` (that is,
 :func:`make_figures` then :func:`save_figures`) and one function per figure, each returning
 its ``Figure``: :func:`rtd_error_per_episode` (the paper's Fig. 8),
-:func:`success_and_convergence`, :func:`deadlock_rate` and :func:`behaviour`; and
-:func:`reward_split`, the k by which a split-reward learner's RTD errors are rescaled.
+:func:`success_and_convergence`, :func:`deadlock_rate` and :func:`behaviour`. A split-reward
+learner's RTD errors are rescaled by :func:`~batch.analysis.reward_split`'s k.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 from scipy import stats
 
-from batch.analysis import mean_ci, swept_parameters, wilson
+from batch.analysis import mean_ci, reward_split, swept_parameters, wilson
 from models.mjr.algorithms import ALGORITHMS
 
 _STYLE = {"jal": {"color": "black", "linestyle": "--"}}
@@ -54,32 +54,6 @@ def _save(figure: Figure, out: Path, name: str) -> list[Path]:
     for path in paths:
         figure.savefig(path, dpi=120, bbox_inches="tight")
     return paths
-
-
-def reward_split(algorithm: str, n_segments: int, max_influence_distance: int | None = None) -> int:
-    """How many learners share the environment's reward equally (1 where none is split).
-
-    Read from the algorithm's wiring (:attr:`models.mjr.algorithms.Wiring.split_reward`), not its
-    name, the way :class:`mesa_rtd.InfluenceActivation` splits it: among the environment-facing
-    learners, those no learner downstream feeds back to: all ``n_segments − 1`` segment learners
-    when no feedback travels (``local-joint``: k = n_segments − 1), the one next to the terminal
-    when it does, and the one joint learner of a joint wiring. A name that is not a built-in
-    algorithm (a notebook's own rule) is taken to get the whole reward.
-
-    Args:
-        algorithm: The ``algorithm`` column of a sweep's row.
-        n_segments: The arm's segments (its learners are ``n_segments − 1``).
-        max_influence_distance: The run's ``max_influence_distance`` (``None``: no limit).
-
-    Returns:
-        k ≥ 1: each environment-facing learner hears 1/k of the step's reward.
-    """
-    spec = ALGORITHMS.get(algorithm)
-    if spec is None or not spec.wiring.split_reward:
-        return 1
-    if spec.wiring.joint or spec.influence_distance(max_influence_distance) != 0:
-        return 1
-    return n_segments - 1
 
 
 def _learns(algorithm: str) -> bool:

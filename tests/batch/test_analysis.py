@@ -122,6 +122,8 @@ def run_row(algorithm, n, *, converged, seed=0, convergence_episode=None, **extr
         "root_rotation_per_step": 2.0,
         "first_rtd_error": 0.5,
         "final_rtd_error": 0.25,
+        "first_rtd_error_total": 20.0,
+        "final_rtd_error_total": 5.0,
         **extra,
     }
 
@@ -194,7 +196,10 @@ def test_claim_a_verdicts_follow_the_numbers():
     slow = [run_row("jal", 5, converged=False, convergence_episode=201) for _ in range(6)]
     claim = analysis.claim_faster_than_jal(pd.DataFrame(fast + slow))
     assert claim.verdict == "reproduced"
-    assert "- rtd-q: 0.500 [0.500, 0.500] → 0.250 [0.250, 0.250] (falls)" in claim.evidence
+    assert (
+        "- rtd-q: total 20.00 [20.00, 20.00] → 5.00 [5.00, 5.00] (falls); "
+        "per step 0.500 [0.500, 0.500] → 0.250 [0.250, 0.250] (falls)"
+    ) in claim.evidence
     same = [run_row("rtd-q", 5, converged=False, convergence_episode=201) for _ in range(6)]
     assert analysis.claim_faster_than_jal(pd.DataFrame(same + slow)).verdict == "not reproduced"
     assert analysis.claim_faster_than_jal(pd.DataFrame(fast)).verdict == "not tested"
@@ -270,3 +275,29 @@ def test_swept_parameters_are_grouped_apart_and_keep_claims_out():
     table = analysis.summary(runs)
     assert table[["alpha", "runs"]].values.tolist() == [[0.05, 3], [0.1, 3]]
     assert {claim.verdict for claim in analysis.claims(runs)} == {"not tested"}
+
+
+@pytest.mark.parametrize(("algorithm", "k"), [("rtd-q", 1), ("local-joint", 3)])
+def test_the_total_rtd_error_per_episode_by_hand(algorithm, k):
+    # Two episodes: 0.5 per step over 4 steps (total 2) and 0.25 over 2 (total 0.5); a
+    # local-joint arm of 4 segments hears 1/3 of the reward, so its errors count 3 times.
+    frame = pd.DataFrame(
+        {
+            "run": [0, 0],
+            "algorithm": [algorithm] * 2,
+            "n_segments": [4, 4],
+            "seed": [0, 0],
+            "Episode": [1, 2],
+            "Steps": [4, 2],
+            "Success": [False, True],
+            "Deadlock": [False, False],
+            "MeanRTDError": [0.5, 0.25],
+            "PathLength": [1.0, 1.0],
+            "StraightDistance": [1.0, 1.0],
+            "RootRotation": [0.0, 0.0],
+        }
+    )
+    row = analysis.per_run(frame).iloc[0]
+    assert row["first_rtd_error_total"] == (2.0 + 0.5) / 2 * k
+    assert row["final_rtd_error_total"] == (2.0 + 0.5) / 2 * k
+    assert row["first_rtd_error"] == (0.5 + 0.25) / 2

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from batch import figures
+from batch import analysis, figures
 from batch.runner import run_sweep
 from batch.sweep import Sweep
 from models.mjr import ALGORITHMS, MultiJointRobot
@@ -111,8 +111,8 @@ def test_reward_split_is_the_models_share(name):
     arm = MultiJointRobot(n_segments=4, algorithm=name, rng=0, max_episodes=1)
     activation = arm.activation
     expected = len(activation.environment_facing) if activation.split_reward else 1
-    assert figures.reward_split(name, 4) == expected
-    assert figures.reward_split("my-own-rule", 4) == 1
+    assert analysis.reward_split(name, 4) == expected
+    assert analysis.reward_split("my-own-rule", 4) == 1
 
 
 def test_figure_of_a_real_small_sweep():
