@@ -1,9 +1,10 @@
 """The Multi-Joined Robot (§4.1 of the paper): an arm whose segments learn to reach a target.
 
 Holds :class:`MultiJointRobot`. Its geometry is a :class:`~models.mjr.world.Arm`, its physics
-:mod:`models.mjr.physics` (shared with the compiled engine), its algorithms
-:mod:`models.mjr.algorithms`, its episode records :mod:`models.mjr.episodes` and its policy
-files :mod:`models.mjr.policy_files`.
+:mod:`models.mjr.physics` (shared with the compiled engine), its argument checks
+:mod:`models.mjr.arguments`, its algorithms :mod:`models.mjr.algorithms`, its episode records
+:mod:`models.mjr.episodes`, its policy files :mod:`models.mjr.policy_files` and its greedy
+evaluation :mod:`models.mjr.evaluation`.
 
 One ``step()`` is one time step of the arm: the segments act root→terminal, the terminal
 measures the tip, and feedback travels terminal→root. An episode (the paper's steps 1–7) ends on
@@ -15,67 +16,49 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import mesa
-import numpy as np
-import pandas as pd
 from mesa.experimental.continuous_space import ContinuousSpace
 
-from mesa_rtd import (
-    POLICIES,
-    DenseQTable,
-    JointAgent,
-    SparseQTable,
-    make_learner,
-)
-from mesa_rtd.activation import FEEDBACK_REWARDS
-from mesa_rtd.influence import check_influence_decay, check_max_distance
+from mesa_rtd import DenseQTable, JointAgent, SparseQTable, make_learner
 from mesa_rtd.policies import EpsilonGreedy, Softmax
-from mesa_rtd.td import RULES, TRACE_KINDS, TDLearner
-from mesa_rtd.validation import check_choice, check_int, check_real
+from mesa_rtd.td import TDLearner
 from models.mjr import physics
 from models.mjr.agents import Segment
-from models.mjr.algorithms import ALGORITHMS
+from models.mjr.arguments import (
+    DEFAULT_GRID_SIZE,
+    INITIAL_POSES,
+    MAX_JOINT_SEGMENTS,
+    MAX_TABLE_VALUES,
+    ModelArguments,
+)
 from models.mjr.episodes import EPISODE_COLUMNS, EpisodeStats, episode_value
+from models.mjr.evaluation import EVALUATION_SEED, Evaluation
 from models.mjr.physics import N_ACTIONS, STEP_DEGREES, TURN, point_distance
 from models.mjr.policy_files import PolicyFiles
-from models.mjr.world import (
-    DEFAULT_TARGET_BEARING,
-    DEFAULT_TARGET_REACH,
-    REWARD_NAMES,
-    ROOT_HEADING,
-    STATE_ENCODER_NAMES,
-    Arm,
-    GrandPrixReward,
-    LinkOrientation,
-    Pose,
-    cells_per_side,
-)
+from models.mjr.world import DEFAULT_TARGET_BEARING, DEFAULT_TARGET_REACH, ROOT_HEADING, Arm
 
-#: Most segments a JAL arm may have: its 3^(n − 1) composite actions must fit in an int64.
-MAX_JOINT_SEGMENTS = 40
-#: Most segments any arm may have: building the influence graph's distances is O(n²)
-#: (0.7 s at 1,000 segments), and the paper's arms have at most 12.
-MAX_SEGMENTS = 1000
-#: Most target cells per side.
-MAX_GRID_SIZE = 1_000_000
-#: Target cells per side when neither ``grid_size`` nor ``cell_size`` is given.
-DEFAULT_GRID_SIZE = 20
-#: Most Q-values the dense tables of one arm may hold together (all acting segments'
-#: n_states × 3): 2^27 float64 values, 1 GiB; their traces take as much again. A pose state
-#: over a fine grid of a long arm reaches it (cell_size=0.05 at 12 segments: 4.4 GiB).
-MAX_TABLE_VALUES = 2**27
-#: Start poses of an episode.
-INITIAL_POSES = ("straight", "random")
-#: Longest deadlock window (the engine keeps that many tips).
-MAX_DEADLOCK_WINDOW = 1_000_000
-#: Largest count a compiled engine holds.
-MAX_INT64 = 2**63 - 1
-#: Seed of :meth:`MultiJointRobot.evaluate`'s generators: ``[EVALUATION_SEED, 0]`` draws the
-#: held-out targets, ``[EVALUATION_SEED, 1]`` the evaluation episodes' own draws.
-EVALUATION_SEED = 14
+# Importable from here before the argument checks and evaluate() moved out; kept for old
+# imports (``x as x`` marks a re-export), outside isort, which would scatter them.
+# isort: off
+from mesa_rtd import POLICIES as POLICIES
+from mesa_rtd.activation import FEEDBACK_REWARDS as FEEDBACK_REWARDS
+from mesa_rtd.influence import check_influence_decay as check_influence_decay
+from mesa_rtd.influence import check_max_distance as check_max_distance
+from mesa_rtd.td import RULES as RULES, TRACE_KINDS as TRACE_KINDS
+from mesa_rtd.validation import check_choice as check_choice, check_int as check_int
+from mesa_rtd.validation import check_real as check_real
+from models.mjr.algorithms import ALGORITHMS as ALGORITHMS
+from models.mjr.arguments import MAX_DEADLOCK_WINDOW as MAX_DEADLOCK_WINDOW
+from models.mjr.arguments import MAX_GRID_SIZE as MAX_GRID_SIZE, MAX_INT64 as MAX_INT64
+from models.mjr.arguments import MAX_SEGMENTS as MAX_SEGMENTS
+from models.mjr.world import REWARD_NAMES as REWARD_NAMES, Pose as Pose
+from models.mjr.world import STATE_ENCODER_NAMES as STATE_ENCODER_NAMES
+from models.mjr.world import GrandPrixReward as GrandPrixReward
+from models.mjr.world import LinkOrientation as LinkOrientation, cells_per_side as cells_per_side
+# isort: on
 
 __all__ = [
     "DEFAULT_GRID_SIZE",
@@ -90,7 +73,7 @@ __all__ = [
 ]
 
 
-class MultiJointRobot(PolicyFiles, mesa.Model):
+class MultiJointRobot(ModelArguments, Evaluation, PolicyFiles, mesa.Model):
     """A multi-joint arm whose segments learn, by RTD or a baseline, to reach a target cell.
 
     Geometry (:class:`~models.mjr.world.Arm`): ``n_segments`` links of ``segment_length``, the
@@ -207,87 +190,9 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
         feedback_reward: str = "all",
         action_noise: float = 0.0,
     ) -> None:
-        # Every argument is checked before anything is built.
-        self.n_segments = check_int("n_segments", n_segments, low=2, high=MAX_SEGMENTS)
-        self.algorithm = check_choice("algorithm", algorithm, ALGORITHMS)
-        self.algorithm_spec = spec = ALGORITHMS[self.algorithm]
-        if spec.wiring.joint and self.n_segments > MAX_JOINT_SEGMENTS:
-            raise ValueError(
-                f"n_segments={self.n_segments}: jal's composite action has 3^(n_segments − 1) "
-                f"values, which a 64-bit generator draws only up to n_segments="
-                f"{MAX_JOINT_SEGMENTS}"
-            )
-        unit = {"low": 0.0, "high": 1.0}
-        self.alpha = check_real("alpha", alpha, **unit, low_open=True)
-        self.gamma = check_real("gamma", gamma, **unit)
-        self.trace_decay = check_real("trace_decay", trace_decay, **unit)
-        self.influence_decay = check_influence_decay(influence_decay)
-        self.epsilon = check_real("epsilon", epsilon, **unit)
-        self.cell_size, self.grid_size = _check_grid(self.n_segments, grid_size, cell_size)
-        # Bounded so that the world's coordinates stay far from overflow.
-        self.segment_length = check_real(
-            "segment_length", segment_length, low=0.0, high=1e6, low_open=True
-        )
-        # Counts a compiled engine keeps in 64-bit integers.
-        self.max_episode_steps = check_int(
-            "max_episode_steps", max_episode_steps, low=1, high=MAX_INT64
-        )
-        self.max_episodes = check_int("max_episodes", max_episodes, low=1, high=MAX_INT64)
-        self.rtd_error_limit = (
-            None
-            if rtd_error_limit is None
-            else check_real("rtd_error_limit", rtd_error_limit, low=0.0)
-        )
-        self.max_influence_distance = check_max_distance(
-            max_influence_distance, "max_influence_distance"
-        )
-        self.joint_rule = check_choice("joint_rule", joint_rule, RULES)
-        self.traces = check_choice("traces", traces, TRACE_KINDS)
-        self.policy_name = check_choice("policy", policy, POLICIES)
-        self.temperature = check_real("temperature", temperature, low=0.0, low_open=True)
-        # The engine keeps the last deadlock_window tips in arrays.
-        self.deadlock_window = check_int(
-            "deadlock_window", deadlock_window, low=1, high=MAX_DEADLOCK_WINDOW
-        )
-        if not isinstance(segment_reporters, bool):
-            raise TypeError(f"segment_reporters must be True or False, got {segment_reporters!r}")
-        if not (isinstance(segment_class, type) and issubclass(segment_class, Segment)):
-            raise TypeError(f"segment_class must be a subclass of Segment, got {segment_class!r}")
-        if learner_class is not None and not (
-            isinstance(learner_class, type) and issubclass(learner_class, TDLearner)
-        ):
-            raise TypeError(
-                f"learner_class must be a subclass of mesa_rtd.TDLearner, got {learner_class!r}"
-            )
-        self.feedback_reward = check_choice("feedback_reward", feedback_reward, FEEDBACK_REWARDS)
-        self.action_noise = check_real("action_noise", action_noise, **unit)
-        #: Whether the learners learn (false for the ``"random"`` algorithm).
-        self.learns = spec.wiring.learns
-        self.segment_class = segment_class
-        self.learner_class = learner_class
-        self.initial_pose = check_choice("initial_pose", initial_pose, INITIAL_POSES)
-        self.random_pose = self.initial_pose == "random"
-        #: The names the encoder and reward were given by (None for an object).
-        self.state_encoder_name = _name("state_encoder", state_encoder, STATE_ENCODER_NAMES)
-        self.reward_name = _name("reward", reward, REWARD_NAMES)
-        if self.state_encoder_name is not None:
-            self.state_encoder = STATE_ENCODER_NAMES[state_encoder](self.grid_size)
-        else:
-            self.state_encoder = LinkOrientation() if state_encoder is None else state_encoder
-        if self.reward_name is not None:
-            self.reward_function = REWARD_NAMES[reward]()
-        else:
-            self.reward_function = GrandPrixReward() if reward is None else reward
-        if not callable(self.state_encoder) or not hasattr(self.state_encoder, "n_states"):
-            raise TypeError("state_encoder must be callable as (model, index) and have n_states")
-        if not callable(self.reward_function):
-            raise TypeError("reward must be callable as (previous_distance, distance, reached)")
-        if isinstance(self.state_encoder, Pose) and self.state_encoder.grid_size != self.grid_size:
-            raise ValueError(
-                f"state_encoder={self.state_encoder!r} is for another grid: this arm has "
-                f"{self.grid_size} cells per side (state_encoder='pose' builds the right one)"
-            )
-        self._check_table_size()
+        # Every argument is checked before anything is built; first, while locals() holds
+        # only the arguments.
+        self._check_arguments(locals())
 
         self.arm = arm = Arm(self.n_segments, self.segment_length, self.grid_size, self.cell_size)
         self.reach, self.world_size, self.grid = arm.reach, arm.world_size, arm.grid
@@ -324,21 +229,6 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
         self.datacollector = mesa.DataCollector(
             model_reporters=reporters, agent_reporters=agent_reporters
         )
-
-    def _check_table_size(self) -> None:
-        """Refuse dense tables beyond :data:`MAX_TABLE_VALUES` (JAL's table is sparse)."""
-        if self.algorithm_spec.wiring.joint:
-            return
-        n_states = self.state_encoder.n_states
-        values = n_states * N_ACTIONS * (self.n_segments - 1)
-        if values > MAX_TABLE_VALUES:
-            raise ValueError(
-                f"state_encoder={self.state_encoder_name or self.state_encoder!r}: "
-                f"{self.n_segments - 1} dense Q-tables of {n_states:,} states × {N_ACTIONS} "
-                f"actions would take {values * 8 / 2**30:.1f} GiB, more than the "
-                f"{MAX_TABLE_VALUES * 8 / 2**30:g} GiB bound; use coarser cells (grid_size, "
-                "cell_size) or fewer segments"
-            )
 
     def _build_learners(self) -> None:
         spec = self.algorithm_spec
@@ -546,116 +436,6 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
             agent.policy = policy
         self.greedy = bool(greedy)
 
-    # ------------------------------------------------------------- evaluation
-    def evaluate(
-        self, targets: Sequence[Sequence[int]] | None = None, episodes: int = 20
-    ) -> pd.DataFrame:
-        """Greedy episodes on held-out target cells, leaving what was learned as it was.
-
-        Made for any-target learning (``target="random"`` with a state that sees the target),
-        and allowed for a fixed-target model too: it then shows how its policy, learned for one
-        cell, does elsewhere (``targets=[model.target]`` evaluates it on its own cell). An
-        analysis method of the Mesa model only; the compiled engine has no counterpart.
-
-        Each episode starts from the initial pose, and the learning agents act greedily (ε = 0,
-        ties broken at random; the ``"random"`` algorithm keeps acting at random) until the tip
-        reaches the episode's target or ``max_episode_steps`` pass; ``action_noise`` applies as
-        in training. Nothing learns: no feedback is given and no learner starts a pair, so the
-        Q-values, traces and current pairs, the episode under way (pose, target, figures), the
-        episode counter, the data collector's rows and ``model.rng`` are as they were (its
-        random draws come from generators of their own, seeded from :data:`EVALUATION_SEED`,
-        so the same learners give the same frame).
-
-        Args:
-            targets: The cells, ``(column, row)`` each, checked as ``target`` is; episode k aims
-                at ``targets[k % len(targets)]``. ``None``: ``episodes`` cells drawn as
-                ``target="random"`` draws them (the tip's cell in a uniformly random pose, never
-                the start cell) from a generator seeded ``[EVALUATION_SEED, 0]``: the same cells
-                for every model of this geometry, independent of the training's draws, with no
-                cell excluded (a training target may come up again).
-            episodes: How many episodes (≥ 1).
-
-        Returns:
-            One row per episode: ``target`` (the ``(column, row)`` cell), ``Steps`` (int) and
-            ``Success`` (bool).
-
-        Raises:
-            ValueError: Naming ``targets`` (and the cell) or ``episodes``.
-            TypeError: For a ``targets`` or ``episodes`` of the wrong type.
-        """
-        episodes = check_int("episodes", episodes, low=1, high=MAX_INT64)
-        cells = self._evaluation_targets(targets, episodes)
-        agents = self.activation.agents
-        simultaneous = self.activation.simultaneous
-        policy = EpsilonGreedy(0.0) if self.learns else self.policy
-        saved = (
-            list(self.headings), self.target, self.episode, self.step_rotations,
-            self.previous_distance, self.step_reward, self.rng,
-        )  # fmt: skip
-        rows: list[tuple[tuple[int, int], int, bool]] = []
-        try:
-            self.rng = rng = np.random.default_rng([EVALUATION_SEED, 1])
-            for k in range(episodes):
-                self.target = cells[k % len(cells)]
-                self.headings[:] = self.arm.initial_headings
-                self.update_pose()
-                self.episode = EpisodeStats()  # rotate() counts the root's turns here
-                steps, reached = 0, False
-                while not reached and steps < self.max_episode_steps:
-                    self.step_rotations = [0] * self.n_segments
-                    # As activation.act() does, without TDLearner.start: no pair, no trace.
-                    if simultaneous:
-                        actions = [
-                            policy.select(agent.learner.values, agent.observe(), rng)[0]
-                            for agent in agents
-                        ]
-                        for agent, action in zip(agents, actions, strict=True):
-                            agent.perform(action)
-                    else:
-                        for agent in agents:
-                            agent.perform(
-                                policy.select(agent.learner.values, agent.observe(), rng)[0]
-                            )
-                    self.update_pose()
-                    steps += 1
-                    reached = self.reached()
-                rows.append((self.target, steps, reached))
-        finally:
-            (
-                self.headings[:], self.target, self.episode, self.step_rotations,
-                self.previous_distance, self.step_reward, self.rng,
-            ) = saved  # fmt: skip
-            self.update_pose()
-        frame = pd.DataFrame(rows, columns=["target", "Steps", "Success"])
-        return frame.astype({"Steps": np.int64, "Success": bool})
-
-    def _evaluation_targets(self, targets: Any, episodes: int) -> list[tuple[int, int]]:
-        """The cells of :meth:`evaluate`, checked."""
-        if targets is None:
-            if not self.arm.other_cell_reachable():
-                raise ValueError(
-                    f"targets=None draws cells other than the start cell; with grid_size="
-                    f"{self.grid_size} the {self.n_segments}-segment arm has none: give targets"
-                )
-            rng = np.random.default_rng([EVALUATION_SEED, 0])
-            return [self.arm.draw_target(rng) for _ in range(episodes)]
-        if isinstance(targets, str) or not isinstance(targets, Iterable):
-            raise TypeError(
-                f"targets must be None or a list of (column, row) cells, got {targets!r}"
-            )
-        targets = list(targets)
-        if not targets:
-            raise ValueError("targets must hold at least one (column, row) cell, or be None")
-        cells = []
-        for k, cell in enumerate(targets):
-            if cell is None or isinstance(cell, str):
-                raise ValueError(f"targets[{k}] must be a (column, row) cell, got {cell!r}")
-            try:
-                cells.append(self.arm.check_target(cell))
-            except (TypeError, ValueError) as error:
-                raise type(error)(f"targets[{k}]: {error}") from None
-        return cells
-
     def restart_episode(self) -> None:
         """Start the current episode over from its initial pose (traces cleared, same target).
 
@@ -668,46 +448,3 @@ class MultiJointRobot(PolicyFiles, mesa.Model):
     def learners(self) -> list:
         """The learning agents, root first."""
         return list(self.activation.acting_order())
-
-
-def _name(parameter: str, value: Any, names: dict[str, Any]) -> str | None:
-    """``value`` if it is one of ``names``; ``None`` for ``None`` or an object; else refused."""
-    if isinstance(value, str):
-        if value not in names:
-            raise ValueError(
-                f"{parameter} must be one of {', '.join(map(repr, names))} or an object; "
-                f"got {value!r}"
-            )
-        return value
-    return None
-
-
-def _check_grid(n_segments: int, grid_size: Any, cell_size: Any) -> tuple[float | None, int]:
-    """``(cell_size, grid_size)`` after checking them: the grid's cells per side either way.
-
-    Raises:
-        ValueError: Naming ``grid_size`` or ``cell_size``; both given is refused, since the
-            two would set the same grid (and a sweep crossing them would run duplicates).
-    """
-    if cell_size is None:
-        size = DEFAULT_GRID_SIZE if grid_size is None else grid_size
-        return None, check_int("grid_size", size, low=2, high=MAX_GRID_SIZE)
-    if grid_size is not None:
-        raise ValueError(
-            f"grid_size={grid_size!r} and cell_size={cell_size!r} both set the target grid; "
-            "give only one of them"
-        )
-    cell_size = check_real("cell_size", cell_size, low=0.0, low_open=True)
-    side = 2 * n_segments + 1  # the world's side in segment lengths
-    if side / cell_size > MAX_GRID_SIZE:
-        raise ValueError(
-            f"cell_size={cell_size!r} would make more than {MAX_GRID_SIZE:,} cells per side "
-            f"of the {n_segments}-segment arm's world; it must be at least {side / MAX_GRID_SIZE:g}"
-        )
-    count = cells_per_side(n_segments, cell_size)
-    if count < 2:
-        raise ValueError(
-            f"cell_size={cell_size!r} leaves the {n_segments}-segment arm's world (side {side} "
-            f"segment lengths) fewer than 2 cells per side; it must be below {side}"
-        )
-    return cell_size, count

@@ -1,0 +1,239 @@
+"""Checking and normalising the arm's arguments: :class:`ModelArguments`, a mixin of the model.
+
+Holds the bounds of :class:`~models.mjr.model.MultiJointRobot`'s arguments, the checks that
+turn its constructor's arguments into the model's attributes (the task variants' names into
+their objects, ``grid_size`` and ``cell_size`` into one grid), and the bound on its dense
+tables. Every check runs before anything is built, and a refusal names the argument.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from mesa_rtd import POLICIES
+from mesa_rtd.activation import FEEDBACK_REWARDS
+from mesa_rtd.influence import check_influence_decay, check_max_distance
+from mesa_rtd.td import RULES, TRACE_KINDS, TDLearner
+from mesa_rtd.validation import check_choice, check_int, check_real
+from models.mjr.agents import Segment
+from models.mjr.algorithms import ALGORITHMS
+from models.mjr.physics import N_ACTIONS
+from models.mjr.world import (
+    REWARD_NAMES,
+    STATE_ENCODER_NAMES,
+    GrandPrixReward,
+    LinkOrientation,
+    Pose,
+    cells_per_side,
+)
+
+#: Most segments a JAL arm may have: its 3^(n − 1) composite actions must fit in an int64.
+MAX_JOINT_SEGMENTS = 40
+#: Most segments any arm may have: building the influence graph's distances is O(n²)
+#: (0.7 s at 1,000 segments), and the paper's arms have at most 12.
+MAX_SEGMENTS = 1000
+#: Most target cells per side.
+MAX_GRID_SIZE = 1_000_000
+#: Target cells per side when neither ``grid_size`` nor ``cell_size`` is given.
+DEFAULT_GRID_SIZE = 20
+#: Most Q-values the dense tables of one arm may hold together (all acting segments'
+#: n_states × 3): 2^27 float64 values, 1 GiB; their traces take as much again. A pose state
+#: over a fine grid of a long arm reaches it (cell_size=0.05 at 12 segments: 4.4 GiB).
+MAX_TABLE_VALUES = 2**27
+#: Start poses of an episode.
+INITIAL_POSES = ("straight", "random")
+#: Longest deadlock window (the engine keeps that many tips).
+MAX_DEADLOCK_WINDOW = 1_000_000
+#: Largest count a compiled engine holds.
+MAX_INT64 = 2**63 - 1
+
+__all__ = [
+    "DEFAULT_GRID_SIZE",
+    "INITIAL_POSES",
+    "MAX_DEADLOCK_WINDOW",
+    "MAX_GRID_SIZE",
+    "MAX_INT64",
+    "MAX_JOINT_SEGMENTS",
+    "MAX_SEGMENTS",
+    "MAX_TABLE_VALUES",
+    "ModelArguments",
+    "check_grid",
+    "variant_name",
+]
+
+
+class ModelArguments:
+    """The argument checks of :class:`~models.mjr.model.MultiJointRobot` (mixed into it)."""
+
+    def _check_arguments(self, given: Mapping[str, Any]) -> None:
+        """Check the constructor's arguments and set them, normalised, as the model's attributes.
+
+        ``target``, ``rng`` and ``segment_reporters`` are left to the constructor: the first
+        needs the arm's geometry, the others are used there only.
+
+        Args:
+            given: The constructor's arguments by name (its ``locals()``; other keys are
+                ignored).
+
+        Raises:
+            ValueError: Naming the argument whose value is out of range.
+            TypeError: Naming the argument whose value is of the wrong type.
+        """
+        self.n_segments = check_int("n_segments", given["n_segments"], low=2, high=MAX_SEGMENTS)
+        self.algorithm = check_choice("algorithm", given["algorithm"], ALGORITHMS)
+        self.algorithm_spec = spec = ALGORITHMS[self.algorithm]
+        if spec.wiring.joint and self.n_segments > MAX_JOINT_SEGMENTS:
+            raise ValueError(
+                f"n_segments={self.n_segments}: jal's composite action has 3^(n_segments − 1) "
+                f"values, which a 64-bit generator draws only up to n_segments="
+                f"{MAX_JOINT_SEGMENTS}"
+            )
+        unit = {"low": 0.0, "high": 1.0}
+        self.alpha = check_real("alpha", given["alpha"], **unit, low_open=True)
+        self.gamma = check_real("gamma", given["gamma"], **unit)
+        self.trace_decay = check_real("trace_decay", given["trace_decay"], **unit)
+        self.influence_decay = check_influence_decay(given["influence_decay"])
+        self.epsilon = check_real("epsilon", given["epsilon"], **unit)
+        self.cell_size, self.grid_size = check_grid(
+            self.n_segments, given["grid_size"], given["cell_size"]
+        )
+        # Bounded so that the world's coordinates stay far from overflow.
+        self.segment_length = check_real(
+            "segment_length", given["segment_length"], low=0.0, high=1e6, low_open=True
+        )
+        # Counts a compiled engine keeps in 64-bit integers.
+        self.max_episode_steps = check_int(
+            "max_episode_steps", given["max_episode_steps"], low=1, high=MAX_INT64
+        )
+        self.max_episodes = check_int("max_episodes", given["max_episodes"], low=1, high=MAX_INT64)
+        limit = given["rtd_error_limit"]
+        self.rtd_error_limit = (
+            None if limit is None else check_real("rtd_error_limit", limit, low=0.0)
+        )
+        self.max_influence_distance = check_max_distance(
+            given["max_influence_distance"], "max_influence_distance"
+        )
+        self.joint_rule = check_choice("joint_rule", given["joint_rule"], RULES)
+        self.traces = check_choice("traces", given["traces"], TRACE_KINDS)
+        self.policy_name = check_choice("policy", given["policy"], POLICIES)
+        self.temperature = check_real("temperature", given["temperature"], low=0.0, low_open=True)
+        # The engine keeps the last deadlock_window tips in arrays.
+        self.deadlock_window = check_int(
+            "deadlock_window", given["deadlock_window"], low=1, high=MAX_DEADLOCK_WINDOW
+        )
+        segment_reporters = given["segment_reporters"]
+        if not isinstance(segment_reporters, bool):
+            raise TypeError(f"segment_reporters must be True or False, got {segment_reporters!r}")
+        segment_class, learner_class = given["segment_class"], given["learner_class"]
+        if not (isinstance(segment_class, type) and issubclass(segment_class, Segment)):
+            raise TypeError(f"segment_class must be a subclass of Segment, got {segment_class!r}")
+        if learner_class is not None and not (
+            isinstance(learner_class, type) and issubclass(learner_class, TDLearner)
+        ):
+            raise TypeError(
+                f"learner_class must be a subclass of mesa_rtd.TDLearner, got {learner_class!r}"
+            )
+        self.feedback_reward = check_choice(
+            "feedback_reward", given["feedback_reward"], FEEDBACK_REWARDS
+        )
+        self.action_noise = check_real("action_noise", given["action_noise"], **unit)
+        #: Whether the learners learn (false for the ``"random"`` algorithm).
+        self.learns = spec.wiring.learns
+        self.segment_class = segment_class
+        self.learner_class = learner_class
+        self.initial_pose = check_choice("initial_pose", given["initial_pose"], INITIAL_POSES)
+        self.random_pose = self.initial_pose == "random"
+        self._check_task_variants(given["state_encoder"], given["reward"])
+        self._check_table_size()
+
+    def _check_task_variants(self, state_encoder: Any, reward: Any) -> None:
+        """Set the state encoder and the reward, built from their names or given as objects."""
+        #: The names the encoder and reward were given by (None for an object).
+        self.state_encoder_name = variant_name("state_encoder", state_encoder, STATE_ENCODER_NAMES)
+        self.reward_name = variant_name("reward", reward, REWARD_NAMES)
+        if self.state_encoder_name is not None:
+            self.state_encoder = STATE_ENCODER_NAMES[state_encoder](self.grid_size)
+        else:
+            self.state_encoder = LinkOrientation() if state_encoder is None else state_encoder
+        if self.reward_name is not None:
+            self.reward_function = REWARD_NAMES[reward]()
+        else:
+            self.reward_function = GrandPrixReward() if reward is None else reward
+        if not callable(self.state_encoder) or not hasattr(self.state_encoder, "n_states"):
+            raise TypeError("state_encoder must be callable as (model, index) and have n_states")
+        if not callable(self.reward_function):
+            raise TypeError("reward must be callable as (previous_distance, distance, reached)")
+        if isinstance(self.state_encoder, Pose) and self.state_encoder.grid_size != self.grid_size:
+            raise ValueError(
+                f"state_encoder={self.state_encoder!r} is for another grid: this arm has "
+                f"{self.grid_size} cells per side (state_encoder='pose' builds the right one)"
+            )
+
+    def _check_table_size(self) -> None:
+        """Refuse dense tables beyond :data:`MAX_TABLE_VALUES` (JAL's table is sparse)."""
+        if self.algorithm_spec.wiring.joint:
+            return
+        n_states = self.state_encoder.n_states
+        values = n_states * N_ACTIONS * (self.n_segments - 1)
+        if values > MAX_TABLE_VALUES:
+            raise ValueError(
+                f"state_encoder={self.state_encoder_name or self.state_encoder!r}: "
+                f"{self.n_segments - 1} dense Q-tables of {n_states:,} states × {N_ACTIONS} "
+                f"actions would take {values * 8 / 2**30:.1f} GiB, more than the "
+                f"{MAX_TABLE_VALUES * 8 / 2**30:g} GiB bound; use coarser cells (grid_size, "
+                "cell_size) or fewer segments"
+            )
+
+
+def variant_name(parameter: str, value: Any, names: Mapping[str, Any]) -> str | None:
+    """``value`` if it is one of ``names``; ``None`` for ``None`` or an object; else refused.
+
+    Args:
+        parameter: The argument's name, for the refusal.
+        value: What was given: a name, ``None`` or an object.
+        names: The names the argument takes (:data:`~models.mjr.world.STATE_ENCODER_NAMES`,
+            :data:`~models.mjr.world.REWARD_NAMES`).
+
+    Raises:
+        ValueError: For a string that is not one of ``names``.
+    """
+    if isinstance(value, str):
+        if value not in names:
+            raise ValueError(
+                f"{parameter} must be one of {', '.join(map(repr, names))} or an object; "
+                f"got {value!r}"
+            )
+        return value
+    return None
+
+
+def check_grid(n_segments: int, grid_size: Any, cell_size: Any) -> tuple[float | None, int]:
+    """``(cell_size, grid_size)`` after checking them: the grid's cells per side either way.
+
+    Raises:
+        ValueError: Naming ``grid_size`` or ``cell_size``; both given is refused, since the
+            two would set the same grid (and a sweep crossing them would run duplicates).
+    """
+    if cell_size is None:
+        size = DEFAULT_GRID_SIZE if grid_size is None else grid_size
+        return None, check_int("grid_size", size, low=2, high=MAX_GRID_SIZE)
+    if grid_size is not None:
+        raise ValueError(
+            f"grid_size={grid_size!r} and cell_size={cell_size!r} both set the target grid; "
+            "give only one of them"
+        )
+    cell_size = check_real("cell_size", cell_size, low=0.0, low_open=True)
+    side = 2 * n_segments + 1  # the world's side in segment lengths
+    if side / cell_size > MAX_GRID_SIZE:
+        raise ValueError(
+            f"cell_size={cell_size!r} would make more than {MAX_GRID_SIZE:,} cells per side "
+            f"of the {n_segments}-segment arm's world; it must be at least {side / MAX_GRID_SIZE:g}"
+        )
+    count = cells_per_side(n_segments, cell_size)
+    if count < 2:
+        raise ValueError(
+            f"cell_size={cell_size!r} leaves the {n_segments}-segment arm's world (side {side} "
+            f"segment lengths) fewer than 2 cells per side; it must be below {side}"
+        )
+    return cell_size, count
