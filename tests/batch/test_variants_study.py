@@ -83,3 +83,33 @@ def test_markdown_carries_the_verdicts():
     runs = _runs({("independent-q", None): LOW, ("local-joint", None): LOW, ("rtd-q", None): HIGH})
     text = variants.markdown(runs, lambda frame: frame.to_string())
     assert "| the sweep's task | 4 | 4 |" in text
+
+
+def test_the_random_floor_never_converges_on_the_studys_tasks():
+    # The study's convergence criterion must be one that chance does not meet, at every n and
+    # on every task of batch/variants.toml (two seeds of each: the full study has twenty).
+    import itertools
+    import tomllib
+
+    from batch.analysis import per_run
+    from batch.sweep import Sweep
+    from models.mjr.engine import run_compiled
+    from tests.helpers import REPO_ROOT
+
+    config = tomllib.loads((REPO_ROOT / "batch" / "variants.toml").read_text())
+    parameters = {k: v for k, v in config["parameters"].items() if k != "max_influence_distance"}
+    Sweep.create(["random"], config["n_segments"], 2, config["episodes"], parameters)  # valid
+    frames = []
+    names = list(parameters)
+    for run, (n, seed, values) in enumerate(
+        itertools.product(config["n_segments"], range(2), itertools.product(*parameters.values()))
+    ):
+        params = dict(zip(names, values, strict=True))
+        rows = run_compiled(
+            seed, algorithm="random", n_segments=n, max_episodes=config["episodes"], **params
+        ).episodes
+        frames.append(rows.assign(run=run, algorithm="random", n_segments=n, seed=seed, **params))
+    runs = per_run(pd.concat(frames, ignore_index=True))
+    tasks = len(list(itertools.product(*parameters.values())))
+    assert len(runs) == len(config["n_segments"]) * 2 * tasks == 120
+    assert not runs["converged"].any()
