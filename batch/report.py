@@ -323,6 +323,9 @@ def write_report(
         claims = analysis.claims(runs)
     study = variants.markdown(runs, markdown_table) if variants.applies(runs) else None
     figures = make_figures(frame, runs)
+    # The commands that regenerate the file name the folders this report was made from.
+    command = f"mesa-rtd report {data.as_posix()} --out {out.as_posix()} --reproduction "
+    meta = {**meta, "_report": (data.as_posix(), command)}
     files = _write_files(out, figures, runs, table, meta, (claims, study), reproduction)
     return {"summary": table, "runs": runs, "claims": claims, "study": study, "files": files}
 
@@ -367,7 +370,7 @@ def _write_files(
             if target.is_dir() or _not_regular(target):
                 raise ValueError(f"--out {out}: {target} is not a regular file; move it away")
         if reproduction is not None:
-            text = _reproduction(meta, table, *claims, files, reproduction.parent)
+            text = _reproduction(meta, table, *claims, files, reproduction)
             try:
                 handle, name = tempfile.mkstemp(
                     dir=reproduction.parent, prefix=f".{reproduction.name}.", suffix=".tmp"
@@ -399,7 +402,7 @@ def _write_files(
     return files
 
 
-def _sweep_command(sweep: dict[str, Any], engine: str | None) -> str:
+def _sweep_command(sweep: dict[str, Any], engine: str | None, data: str) -> str:
     parts = [
         "mesa-rtd sweep",
         "--algorithms " + " ".join(sweep["algorithms"]),
@@ -415,7 +418,7 @@ def _sweep_command(sweep: dict[str, Any], engine: str | None) -> str:
         parts.append(f"--param {name}={','.join(map(str, values))}")
     if engine:
         parts.append(f"--engine {engine} --processes 2")
-    parts.append("--out out/reproduction")
+    parts.append(f"--out {data}")
     return " \\\n    ".join(parts)
 
 
@@ -439,9 +442,11 @@ def _reproduction(
     claims: list | dict[str, list],
     study: str | None,
     files: list[Path],
-    base: Path,
+    reproduction: Path,
 ) -> str:
     sweep = meta["sweep"]
+    base = reproduction.parent
+    data, command = meta["_report"]
     figures = [f for f in files if f.suffix == ".png"]
     other = json.dumps(sweep["parameters"]) if sweep["parameters"] else "model defaults"
     lines = [
@@ -452,8 +457,8 @@ def _reproduction(
         "Difference with Influence Trace* (§4.2).",
         "",
         "```bash",
-        _sweep_command(sweep, (meta.get("ran_on") or "").split(" engine")[0] or None),
-        "mesa-rtd report out/reproduction --out batch/reproduction --reproduction REPRODUCTION.md",
+        _sweep_command(sweep, (meta.get("ran_on") or "").split(" engine")[0] or None, data),
+        command + reproduction.as_posix(),
         "```",
         "",
         "## What was run",
