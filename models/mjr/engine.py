@@ -57,6 +57,12 @@ link orientation (72 states), 11 with target-relative states and 9 with pose sta
 reward, ``segment_class``, ``learner_class``, ``segment_reporters``, a seed that is not an
 integer) raises ``ValueError`` naming the parameter: use the Mesa model for those.
 
+The kernel is compiled per plan (:func:`_kernel`, :class:`Plan`): a run at link orientation,
+without action noise, of an algorithm that learns takes a kernel specialised to its wiring
+(joint, sequential or simultaneous), in which those flags are constants and the step holds one
+code path; every other run (the task variants, action noise, ``random``) takes the general
+kernel, which reads the flags at run time. So at most four kernels are compiled, each once.
+
 Compiled code is cached on disk (numba ``cache=True``). numba stamps a cache with the source
 of the file a function is defined in only, so the kernels are cached in a folder named after a
 hash of :mod:`models.mjr.physics` as well: editing the physics recompiles them.
@@ -153,6 +159,7 @@ draw_pose = COMPILED_PHYSICS.draw_pose
 draw_target = COMPILED_PHYSICS.draw_target
 pivot_frame = COMPILED_PHYSICS.pivot_frame
 encode_state = COMPILED_PHYSICS.encode_state
+link_orientation = COMPILED_PHYSICS.link_orientation
 step_reward = COMPILED_PHYSICS.step_reward
 is_deadlock = COMPILED_PHYSICS.is_deadlock
 slip_action = COMPILED_PHYSICS.slip_action
@@ -433,15 +440,17 @@ def _state_at(p, headings, index, cos_t, sin_t, target_x, target_y):
 def _joint_key(p, headings):
     """The joint state (the members' states, member 0 first) packed base ``n_states``.
 
-    Returns (high word, low word), ``states_per_word`` states to a word.
+    For link orientation (:func:`_joint_key_at` for the others): each member's state is
+    :func:`models.mjr.physics.link_orientation` itself, not ``encode_state``'s branch on the
+    encoder's code. Returns (high word, low word), ``states_per_word`` states to a word.
     """
     k = headings.shape[0] - 1
     low = 0
     for m in range(min(k, p.states_per_word) - 1, -1, -1):
-        low = low * p.n_states + encode_state(p.encoder, headings, m)
+        low = low * p.n_states + link_orientation(headings, m)
     high = 0
     for m in range(k - 1, p.states_per_word - 1, -1):
-        high = high * p.n_states + encode_state(p.encoder, headings, m)
+        high = high * p.n_states + link_orientation(headings, m)
     return (high, low)
 
 
@@ -660,10 +669,19 @@ def _draw(rng, p, initial_headings, cos_t, sin_t, xs, ys):
     )  # fmt: skip
 
 
-@_cached()
+#: The flags a specialised kernel is compiled for (:func:`_kernel`): the joint learner, the
+#: simultaneous wiring, link-orientation states, action noise, learning.
+Plan = namedtuple("Plan", "joint simultaneous by_link noisy learns")
+# The plan _run's globals hold: _FIXED false reads the flags from p at run time (the general
+# kernel); true takes them from _PLAN, a constant of the kernel's own globals.
+_FIXED = False
+_PLAN = Plan(False, False, False, False, False)
+
+
 def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
     """Every step of every episode of ``MultiJointRobot.run_model()``.
 
+    Plain Python: :func:`_kernel` compiles it, generally or for one :class:`Plan`.
     ``p`` holds the run's numbers (:class:`Params`), the other arguments its tables
     (:class:`Tables`, unpacked): numba increfs and decrefs an array taken out of a record at
     every use, while an array argument is borrowed, which made a step half as fast again.
@@ -673,17 +691,38 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
     pose"; the per-episode integer and float columns; the
     dense Q-tables (learner, state, action); the joint learner's rows.
     """
+    # The flags that choose the step's code paths. In a specialised kernel they are constants,
+    # so its step holds one path: with every variant's code in one loop, the registers spill
+    # and local-joint ran at 0.87 of the engine before the variants (1.04–1.08 specialised).
+    if _FIXED:
+        joint = _PLAN.joint
+        simultaneous = _PLAN.simultaneous
+        by_link = _PLAN.by_link
+        noisy = _PLAN.noisy
+        learns = _PLAN.learns
+    else:
+        joint = p.joint
+        simultaneous = p.simultaneous
+        by_link = p.encoder == LINK_ORIENTATION
+        noisy = p.action_noise > 0.0
+        learns = p.learns
+    # A sequential arm whose segments see only the link they rotate (link orientation) turns
+    # the links lazily: link j + 1 catches up with the turns of the segments before j just
+    # before segment j observes it, and each link takes the turn of the segment just before it
+    # at the end. The pose is the same integers as rotating every following link after each
+    # segment, in linear time.
+    lazy = not simultaneous and by_link
     n_segments = initial_headings.shape[0]
     n_acting = n_segments - 1
-    n_dense = 0 if p.joint else n_acting
+    n_dense = 0 if joint else n_acting
     n_cells = p.n_states * N_ACTIONS
-    n_joint = N_ACTIONS**n_acting if p.joint else 1  # JAL's composite actions
+    n_joint = N_ACTIONS**n_acting if joint else 1  # JAL's composite actions
     q = np.zeros((n_dense, p.n_states, N_ACTIONS))
     qf = q.reshape((n_dense, n_cells))
     ef = np.zeros((n_dense, n_cells))
     di = np.zeros((n_dense, len(_DENSE_FIELDS)), np.int64)
     di[:, _SPAN_LOW] = n_cells
-    acc = np.zeros((1 if p.joint else n_acting, len(_STEP_FIELDS)))
+    acc = np.zeros((1 if joint else n_acting, len(_STEP_FIELDS)))
     rows = Dict.empty(_JOINT_KEY, _JOINT_ROW)
     traces = Dict.empty(_TRACE_KEY, types.float64)
     pair = np.zeros(4, np.int64)
@@ -740,9 +779,9 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
             previous_x = tip_x
             previous_y = tip_y
             previous_distance = final_distance
-            if p.joint:
+            if joint:
                 # JointAgent.act(): one ε-greedy composite action, each member's share performed.
-                if p.encoder == LINK_ORIENTATION:
+                if by_link:
                     key = _joint_key(p, headings)
                 else:
                     key = _joint_key_at(p, headings, cos_t, sin_t, center_x, center_y)
@@ -763,7 +802,7 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
                 composite = a
                 for m in range(n_acting):
                     member = composite % N_ACTIONS
-                    if p.action_noise > 0.0:  # each member's share slips as it is performed
+                    if noisy:  # each member's share slips as it is performed
                         member = slip_action(rng, member, p.action_noise, N_ACTIONS)
                     turns[m] = ROTATIONS[member]
                     composite //= N_ACTIONS
@@ -771,18 +810,12 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
             else:
                 # activation.act() of the segments' own learners. Per segment: observe,
                 # EpsilonGreedy.select, TDLearner.start with DenseTraces, _reset_step, perform.
-                if p.simultaneous:
+                if simultaneous:
                     for j in range(n_acting):  # every segment observes before any acts
-                        if p.encoder == LINK_ORIENTATION:
-                            turns[j] = encode_state(p.encoder, headings, j)
+                        if by_link:
+                            turns[j] = link_orientation(headings, j)
                         else:
                             turns[j] = _state_at(p, headings, j, cos_t, sin_t, center_x, center_y)
-                # A sequential arm whose segments see only the link they rotate (link
-                # orientation) turns the links lazily: link j + 1 catches up with the turns of
-                # the segments before j just before segment j observes it, and each link takes
-                # the turn of the segment just before it at the end. The pose is the same
-                # integers as rotating every following link after each segment, in linear time.
-                lazy = not p.simultaneous and p.encoder == LINK_ORIENTATION
                 offset = 0
                 for j in range(n_acting):
                     if lazy and offset != 0:
@@ -790,10 +823,10 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
                         if heading >= p.turn:
                             heading -= p.turn
                         headings[j + 1] = heading
-                    if p.simultaneous:
+                    if simultaneous:
                         s = turns[j]
                     elif lazy:
-                        s = encode_state(p.encoder, headings, j)
+                        s = link_orientation(headings, j)
                     else:  # the links before j hold this step's turns already (rotate below)
                         s = _state_at(p, headings, j, cos_t, sin_t, center_x, center_y)
                     best = q[j, s, 0]
@@ -844,8 +877,8 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
                     di[j, _HAS_PAIR] = 1
                     for field in range(_HAS, _WEIGHT + 1):  # _reset_step (a slice view costs)
                         acc[j, field] = 0.0
-                    if p.action_noise > 0.0:
-                        if p.simultaneous:
+                    if noisy:
+                        if simultaneous:
                             chosen[j] = a  # it slips when performed, once all have chosen
                         else:
                             a = slip_action(rng, a, p.action_noise, N_ACTIONS)
@@ -854,10 +887,10 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
                         offset += turns[j]
                         if offset < 0 or offset >= p.turn:
                             offset %= p.turn
-                    elif not p.simultaneous:
+                    elif not simultaneous:
                         rotate(headings, j, turns[j], p.turn)
-                if p.simultaneous:
-                    if p.action_noise > 0.0:  # each performs in chain order, and may slip
+                if simultaneous:
+                    if noisy:  # each performs in chain order, and may slip
                         for j in range(n_acting):
                             turns[j] = ROTATIONS[
                                 slip_action(rng, chosen[j], p.action_noise, N_ACTIONS)
@@ -883,16 +916,16 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
             column, row = cell_of(tip_x, tip_y, p.cell_size)
             reached = column == target_c and row == target_r
             reward = step_reward(p.reward, reward_params, previous_distance, distance, reached)
-            if not p.learns:
+            if not learns:
                 error = math.nan  # the "random" algorithm: no feedback, no RTD error
                 guarded = 0
-            elif p.joint:
+            elif joint:
                 # activation.feed_back of the joint learner: it hears the environment, learns.
                 key = (pair[0], pair[1])
                 action = pair[2]
                 next_value = 0.0
                 if not reached:
-                    if p.encoder == LINK_ORIENTATION:
+                    if by_link:
                         after = _joint_key(p, headings)
                     else:
                         after = _joint_key_at(p, headings, cos_t, sin_t, center_x, center_y)
@@ -946,8 +979,8 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
                         # environment_feedback(share, reached), weight influence_decay ** 0
                         next_value = 0.0
                         if not reached:
-                            if p.encoder == LINK_ORIENTATION:
-                                after = encode_state(p.encoder, headings, j)
+                            if by_link:
+                                after = link_orientation(headings, j)
                             else:
                                 after = _state_at(p, headings, j, cos_t, sin_t, center_x, center_y)
                             next_value = q[j, after, 0]
@@ -1074,6 +1107,41 @@ def _run(rng, p, initial_headings, weights, cos_t, sin_t, reward_params):
             max_episodes = episode  # running = False; the next episode still starts
         episode += 1
     return 0, max_episodes, ints, floats, q, rows
+
+
+#: The compiled kernels by plan (None: the general kernel), made on first use.
+_KERNELS: dict[Plan | None, Any] = {}
+
+
+def _kernel(plan: Plan | None) -> Any:
+    """:func:`_run` compiled for ``plan``'s flags, or for any (``None``), cached on disk.
+
+    A copy of ``_run`` over a namespace whose ``_PLAN`` is the plan: numba freezes globals as
+    constants and drops the branches they decide. numba keys its disk cache by a function's
+    qualified name, not its globals, so each plan's copy has a name of its own.
+    """
+    kernel = _KERNELS.get(plan)
+    if kernel is None:
+        namespace = dict(globals())
+        namespace["_FIXED"] = plan is not None
+        namespace["_PLAN"] = _PLAN if plan is None else plan
+        fn = FunctionType(_run.__code__, namespace, _run.__name__, _run.__defaults__)
+        if plan is not None:
+            fn.__qualname__ = "_run_" + "".join("01"[flag] for flag in plan)
+        kernel = _KERNELS[plan] = _cached()(fn)
+    return kernel
+
+
+def _plan(p: Params) -> Plan | None:
+    """The specialised kernel's plan for a run: today's defaults, one per wiring, else None.
+
+    Link-orientation states, no action noise and learning get kernels of their own, one per
+    wiring (joint, sequential, simultaneous); every other run takes the general kernel, so at
+    most four are compiled.
+    """
+    if p.encoder == LINK_ORIENTATION and p.action_noise == 0.0 and p.learns:
+        return Plan(bool(p.joint), bool(p.simultaneous), True, False, True)
+    return None
 
 
 # ------------------------------------------------------------------------------ the Python API
@@ -1235,7 +1303,8 @@ def run_compiled(rng: int, **model_params: Any) -> EngineResult:
     _check_supported(model_params, model)
     p = _params(model)
     generator = np.random.default_rng(seed)
-    status, n_episodes, ints, floats, q, rows = _run(generator, p, *_tables(model))
+    run = _kernel(_plan(p))
+    status, n_episodes, ints, floats, q, rows = run(generator, p, *_tables(model))
     if status == 1:
         raise RuntimeError("could not draw a random target away from the start cell")
     if status:
