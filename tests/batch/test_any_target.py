@@ -244,3 +244,24 @@ def test_the_figure_has_a_line_per_algorithm_in_each_panel():
     (early,) = [line for line in left.get_lines() if line.get_label() == "alpha"]
     assert list(early.get_xdata()) == [500, 1000]
     assert not math.isnan(early.get_ydata()[1])
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--processes", "0"],
+        ["--markdown", "/no/such/folder/A.md"],
+        ["--out", "{file}"],
+        ["--markdown", "{folder}"],
+    ],
+)
+def test_the_command_refuses_bad_input_in_one_line_before_any_work(argv, tmp_path, capsys):
+    from batch.any_target import main
+
+    (tmp_path / "f").write_text("x")
+    argv = [a.format(file=tmp_path / "f", folder=tmp_path) for a in argv]
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("python -m batch.any_target: error: ")
