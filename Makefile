@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PYTEST_FLAGS := -W error::DeprecationWarning -W error::FutureWarning -W error::PendingDeprecationWarning
 
-.PHONY: compare test lint format benchmark
+.PHONY: compare test lint format benchmark reproduction
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 12) else "mesa-rtd needs Python >= 3.12 (found " + sys.version.split()[0] + "); install it with pyenv, which reads .python-version")'
@@ -31,3 +31,13 @@ format: $(STAMP)
 
 benchmark: $(STAMP)
 	$(BIN)/python benchmarks/segment_steps.py
+
+# Every generated study, from scratch (about 33 CPU-minutes, measured under load: some 16 min on
+# two idle cores): the paper's sweep
+# (REPRODUCTION.md), the task variants (VARIANTS.md) and any-target learning (ANY_TARGET.md).
+reproduction: $(STAMP)
+	$(BIN)/mesa-rtd sweep --config batch/paper.toml --engine compiled --processes 2 --overwrite --out out/reproduction
+	$(BIN)/mesa-rtd report out/reproduction --out batch/reproduction --reproduction REPRODUCTION.md
+	$(BIN)/mesa-rtd sweep --config batch/variants.toml --engine compiled --processes 2 --overwrite --out out/variants
+	$(BIN)/mesa-rtd report out/variants --out batch/variants --reproduction VARIANTS.md
+	$(BIN)/python -m batch.any_target --out batch/any_target_study --markdown ANY_TARGET.md
