@@ -8,9 +8,9 @@ Usage:
     python benchmarks/segment_steps.py --tree base=/tmp/base --tree new=.
 
 With ``--tree`` (twice or more) each measurement runs in a fresh interpreter that imports
-``mesa_rtd`` and ``models`` from that source tree, the trees taking turns (A, B, A, B, …) so
-that both see the same machine load; the table then has one column per tree and the ratio of
-the last to the first.
+``mesa_rtd`` and the arm from that source tree (a tree from before the installed names too),
+the trees taking turns (A, B, A, B, …) so that both see the same machine load; the table then
+has one column per tree and the ratio of the last to the first.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import argparse
 import statistics
 import time
 from pathlib import Path
+from typing import Any
 
 from trees import parse_tree, run_in_tree
 
@@ -26,23 +27,34 @@ from trees import parse_tree, run_in_tree
 #: install's finder; measure() comes from this file (argv[2]), not from the tree under test, whose
 #: benchmark may differ. Prints the rate and where mesa_rtd was imported from.
 _CHILD = """
-import importlib.util, json, sys
+import importlib, importlib.util, json, sys
 sys.path.insert(0, sys.argv[1])
 sys.path.append(sys.argv[2].rsplit("/", 1)[0])  # the benchmark imports trees.py beside it
-import mesa_rtd, mesa_rtd_models.mjr
+import mesa_rtd
+arm = importlib.import_module(sys.argv[7])
 spec = importlib.util.spec_from_file_location("segment_steps", sys.argv[2])
 bench = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(bench)
-rate = bench.measure(int(sys.argv[3]), sys.argv[4], int(sys.argv[5]), int(sys.argv[6]))
-print(json.dumps({"rate": rate, "modules": [mesa_rtd.__file__, mesa_rtd_models.mjr.__file__]}))
+rate = bench.measure(int(sys.argv[3]), sys.argv[4], int(sys.argv[5]), int(sys.argv[6]), arm)
+print(json.dumps({"rate": rate, "modules": [mesa_rtd.__file__, arm.__file__]}))
 """
 
 
-def measure(n_segments: int, algorithm: str, steps: int, seed: int) -> float:
-    """Acting-segment-steps per second of ``steps`` model steps from a fresh arm."""
-    from mesa_rtd_models.mjr import MultiJointRobot
+def _arm_package(tree: Path) -> str:
+    """The arm's import name in ``tree``: ``models.mjr`` before the wheel's installed names."""
+    pyproject = Path(tree, "pyproject.toml").read_text(encoding="utf-8")
+    return "mesa_rtd_models.mjr" if "mesa_rtd_models" in pyproject else "models.mjr"
 
-    model = MultiJointRobot(
+
+def measure(n_segments: int, algorithm: str, steps: int, seed: int, arm: Any = None) -> float:
+    """Acting-segment-steps per second of ``steps`` model steps from a fresh arm.
+
+    ``arm`` is the arm's package (:mod:`mesa_rtd_models.mjr` if None).
+    """
+    if arm is None:
+        import mesa_rtd_models.mjr as arm
+
+    model = arm.MultiJointRobot(
         n_segments=n_segments, algorithm=algorithm, rng=seed, max_episodes=10**6
     )
     start = time.perf_counter()
@@ -54,7 +66,8 @@ def measure(n_segments: int, algorithm: str, steps: int, seed: int) -> float:
 
 def measure_in(tree: Path, n_segments: int, algorithm: str, steps: int, seed: int) -> float:
     """:func:`measure` in a fresh interpreter importing the library from ``tree``."""
-    return run_in_tree(_CHILD, tree, __file__, n_segments, algorithm, steps, seed)["rate"]
+    numbers = (n_segments, algorithm, steps, seed, _arm_package(tree))
+    return run_in_tree(_CHILD, tree, __file__, *numbers)["rate"]
 
 
 def main() -> None:

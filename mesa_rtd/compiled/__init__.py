@@ -4,7 +4,9 @@
 a model's physics) into numba dispatchers that call each other compiled, while the module stays
 plain Python for the Mesa model. :func:`cache_folder` and :func:`cached` keep an engine's compiled
 code on disk in a folder named after the sources its kernels inline, since numba stamps a cache
-with the source of the file a function is defined in only. :mod:`mesa_rtd.compiled.tables`
+with the source of the file a function is defined in only; :func:`rebound` copies a kernel over
+other globals (a plan's flags, a rule's step size), and :func:`splice` writes a kernel's pieces
+into the one function numba compiles. :mod:`mesa_rtd.compiled.tables`
 holds the compiled mirror of :class:`~mesa_rtd.SparseQTable` and its traces.
 
 numba is imported here only: the rest of :mod:`mesa_rtd` runs without it.
@@ -12,8 +14,12 @@ numba is imported here only: the rest of :mod:`mesa_rtd` runs without it.
 
 from __future__ import annotations
 
+import ast
+import copy
 import hashlib
+import inspect
 import os
+import textwrap
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from types import FunctionType, ModuleType, SimpleNamespace
@@ -28,7 +34,9 @@ __all__ = [
     "cached",
     "compile_function",
     "compile_functions",
+    "rebound",
     "source_digest",
+    "splice",
 ]
 
 
@@ -53,10 +61,26 @@ def compile_functions(
     namespace.update(extra or {})
     compiled = {}
     for name in names:
-        fn = getattr(module, name)
-        copy = FunctionType(fn.__code__, namespace, fn.__name__, fn.__defaults__, fn.__closure__)
+        copy = rebound(getattr(module, name), namespace)
         namespace[name] = compiled[name] = njit(inline="always")(copy)
     return SimpleNamespace(**compiled)
+
+
+def rebound(fn: Callable[..., Any], namespace: dict[str, Any], qualname: str | None = None) -> Any:
+    """A copy of the plain function ``fn`` that reads its globals from ``namespace``.
+
+    Args:
+        fn: A plain Python function, or a numba dispatcher (its ``py_func`` is copied).
+        namespace: The copy's globals.
+        qualname: The copy's qualified name (``fn``'s if None).
+
+    Returns:
+        The copy, a plain function (same code, defaults and closure).
+    """
+    fn = getattr(fn, "py_func", fn)
+    copy = FunctionType(fn.__code__, namespace, fn.__name__, fn.__defaults__, fn.__closure__)
+    copy.__qualname__ = fn.__qualname__ if qualname is None else qualname
+    return copy
 
 
 def compile_function(fn: Callable[..., Any]) -> Any:
@@ -108,6 +132,122 @@ def cached(folder: str, **options: Any) -> Callable[[Callable[..., Any]], Any]:
             numba.config.CACHE_DIR = saved
 
     return decorate
+
+
+def splice(fn: Callable[..., Any], helpers: Iterable[Callable[..., Any]]) -> Any:
+    """``fn`` with each call of ``helpers`` replaced by the helper's body: one function to compile.
+
+    A kernel written as a loop that calls its pieces keeps its pieces readable, but compiled
+    calls cost the hot loop: numba's inliner increfs and decrefs every array handed to an
+    inlined function whose body branches and loops, and a plain call passes every array's
+    fields and stops LLVM optimising across it (for the arm's engine, each at half its speed
+    or less). Splicing at the source gives numba the loop the pieces spell out, written once.
+
+    A helper is spliced where it is called as a statement, ``helper(...)`` or
+    ``targets = helper(...)``, with the caller's variables of the helper's parameter names as
+    its arguments, in order (so its body reads and writes them as the caller's); its one
+    ``return`` is its last statement, and becomes the assignment to ``targets``. Helpers are
+    spliced into helpers too.
+
+    Args:
+        fn: A plain Python function (a numba dispatcher's ``py_func`` is taken).
+        helpers: The plain functions to splice wherever ``fn`` calls them by name.
+
+    Returns:
+        The spliced function, a plain function over ``fn``'s globals, defaults and name.
+
+    Raises:
+        ValueError: For a call that cannot be spliced, naming the helper and why.
+    """
+    fn = getattr(fn, "py_func", fn)
+    helpers = [getattr(helper, "py_func", helper) for helper in helpers]
+    bodies = {helper.__name__: _helper_body(helper) for helper in helpers}
+    definition = _definition(fn)
+    definition.decorator_list = []
+    _Splicer(bodies).visit(definition)
+    module = ast.fix_missing_locations(ast.Module([definition], []))
+    # The spliced bodies read their own modules' globals.
+    namespace = dict(fn.__globals__)
+    for helper in helpers:
+        for name in _globals_read(helper):
+            value = helper.__globals__[name]
+            if namespace.setdefault(name, value) is not value:
+                raise ValueError(
+                    f"splice: {helper.__name__} reads the global {name}, which "
+                    f"{fn.__name__}'s module holds as another object"
+                )
+    defined: dict[str, Any] = {}
+    exec(compile(module, fn.__code__.co_filename, "exec"), namespace, defined)
+    code = defined[fn.__name__].__code__
+    return FunctionType(code, namespace, fn.__name__, fn.__defaults__, fn.__closure__)
+
+
+def _globals_read(fn: Callable[..., Any]) -> set[str]:
+    """The names of ``fn``'s module globals that its body reads."""
+    definition = _definition(fn)
+    assigned = {argument.arg for argument in definition.args.args}
+    loaded = set()
+    for node in ast.walk(definition):
+        if isinstance(node, ast.Name):
+            (loaded if isinstance(node.ctx, ast.Load) else assigned).add(node.id)
+    return {name for name in loaded - assigned if name in fn.__globals__}
+
+
+def _definition(fn: Callable[..., Any]) -> ast.FunctionDef:
+    """``fn``'s definition, parsed, at its lines in its file."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(fn)))
+    ast.increment_lineno(tree, fn.__code__.co_firstlineno - 1)
+    definition = tree.body[0]
+    assert isinstance(definition, ast.FunctionDef)
+    return definition
+
+
+def _helper_body(helper: Callable[..., Any]) -> tuple[list[str], list[ast.stmt]]:
+    """A helper's parameters and body without its docstring, checked for :func:`splice`."""
+    definition = _definition(getattr(helper, "py_func", helper))
+    body = list(definition.body)
+    if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+        body = body[1:]
+    returns = [node for node in ast.walk(definition) if isinstance(node, ast.Return)]
+    if len(returns) > 1 or (returns and body[-1] is not returns[0]):
+        raise ValueError(f"splice: {definition.name} must return once, as its last statement")
+    return [argument.arg for argument in definition.args.args], body
+
+
+class _Splicer(ast.NodeTransformer):
+    """Replaces the statements that call a helper by its body (see :func:`splice`)."""
+
+    def __init__(self, bodies: dict[str, tuple[list[str], list[ast.stmt]]]) -> None:
+        self.bodies = bodies
+
+    def generic_visit(self, node: ast.AST) -> ast.AST:
+        for name in ("body", "orelse"):
+            statements = getattr(node, name, None)
+            if isinstance(statements, list):
+                setattr(node, name, [new for old in statements for new in self._spliced(old)])
+        return super().generic_visit(node)
+
+    def _spliced(self, statement: ast.stmt) -> list[ast.stmt]:
+        call = statement.value if isinstance(statement, (ast.Assign, ast.Expr)) else None
+        if not (isinstance(call, ast.Call) and isinstance(call.func, ast.Name)):
+            return [statement]
+        name = call.func.id
+        if name not in self.bodies:
+            return [statement]
+        parameters, body = self.bodies[name]
+        given = [argument.id if isinstance(argument, ast.Name) else None for argument in call.args]
+        if call.keywords or given != parameters:
+            raise ValueError(
+                f"splice: {name} must be called with the variables {', '.join(parameters)}"
+            )
+        body = copy.deepcopy(body)
+        if isinstance(body[-1], ast.Return):
+            value = body.pop().value
+            if isinstance(statement, ast.Assign) and value is not None:
+                body.append(ast.Assign(statement.targets, value, lineno=statement.lineno))
+        spliced = ast.Module(body, [])
+        self.visit(spliced)  # helpers within the helper
+        return spliced.body
 
 
 def _compile_rule_kernels() -> SimpleNamespace:

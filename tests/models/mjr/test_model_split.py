@@ -43,9 +43,10 @@ def test_the_arguments_become_the_models_attributes():
     assert (arm.cell_size, arm.learns, arm.random_pose) == (0.5, True, False)
 
 
-#: The model's users: the engine, the PettingZoo environments and the page (with its policy
-#: folder and training thread). Every other module is a part the model builds on.
-USERS = {"__init__", "model", "engine", "app", "env", "policy_folder", "training"}
+#: The model's users: the engine (and its set-up, which reads a built model), the PettingZoo
+#: environments and the page (with its policy folder and training thread). Every other module is
+#: a part the model builds on.
+USERS = {"__init__", "model", "engine", "engine_setup", "app", "env", "policy_folder", "training"}
 #: The modules the model builds on; none may import it (the model's users may).
 PARTS = [path.stem for path in sorted(MJR.glob("*.py")) if path.stem not in USERS]
 
