@@ -91,46 +91,39 @@ from mesa_rtd.compiled import cache_folder, cached, compile_function, rebound, s
 from mesa_rtd_models.mjr import engine_parts as parts
 from mesa_rtd_models.mjr import physics
 from mesa_rtd_models.mjr.engine_parts import (
-    _ABS,
     _ANY,
     _CACHE_DIR,
-    _CURRENT,
     _DISTRIBUTED,
     _HAS,
     _HAS_PAIR,
-    _HIGH,
-    _LOW,
     _PAIR_A,
     _PAIR_S,
     _PLAIN,
-    _RATE,
-    _SLACK,
     _SPAN_HIGH,
     _SPAN_LOW,
-    _TRACE,
-    _VALUE,
     _WEIGHT,
     COMPILED_PHYSICS,
     _allocate,
     _cooperative_feedback,
     _deferred_dense,
     _deferred_joint,
+    _deliver,
+    _dense_learn,
+    _dense_next,
     _distributed_learn,
     _draw,
     _finish_episode,
     _flags,
+    _hold_value,
     _joint_act,
     _joint_key,
     _joint_key_at,
     _joint_learn,
     _message_py,
-    _receive,
     _state_at,
     cell_of,
-    clamp,
     compensated_mean,
     draw_pose,
-    gain_guard,
     link_orientation,
     over_torque_budget,
     point_distance,
@@ -489,6 +482,7 @@ def _episode(
                 total, headings, turns, q, qf, ef, di, acc, temps, stored, targets, without, order,
                 hears, start, senders, receivers, edge_weights, previous_distance, center_x,
                 center_y, target_c, target_r, cos_t, sin_t, reward_params, alpha, epsilon,
+                parameters,
             )  # fmt: skip
             if defer:
                 pending = True
@@ -513,7 +507,7 @@ def _feed_back(
     rng, p, by_link, extended, distributed, n_acting, reward, share, reached, defer, total,
     headings, turns, q, qf, ef, di, acc, temps, stored, targets, without, order, hears, start,
     senders, receivers, edge_weights, previous_distance, center_x, center_y, target_c, target_r,
-    cos_t, sin_t, reward_params, alpha, epsilon,
+    cos_t, sin_t, reward_params, alpha, epsilon, parameters,
 ):  # fmt: skip
     """``activation.feed_back(reward, reached)`` of the dense learners, along the schedule.
 
@@ -541,68 +535,26 @@ def _feed_back(
                         p, headings, j, cos_t, sin_t, center_x, center_y,
                         turns[j - 1] if j > 0 else 0,
                     )  # fmt: skip
-                next_value = q[j, after, 0]
-                for b in range(1, N_ACTIONS):
-                    if q[j, after, b] > next_value:
-                        next_value = q[j, after, b]
-                if p.sarsa_style:
-                    mean = compensated_mean(q[j, after])
-                    next_value = (1.0 - epsilon) * next_value + epsilon * mean
-            # _deliver, written out (it runs for every segment of the baselines)
-            s = di[j, _PAIR_S]
-            traced = di[j, _ANY] != 0
-            if acc[j, _HAS] == 0.0:
-                acc[j, _VALUE] = q[j, s, di[j, _PAIR_A]]
-                acc[j, _HAS] = 1.0
-            heard = share
+                next_value = _dense_next(p, q, j, after, epsilon)
+            i = j
+            carried = share
+            weight = 1.0
             rate = alpha
-            if extended:
-                heard, rate = _cooperative_feedback(
-                    rng, p, j, reached, share, next_value, acc, headings, turns,
-                    without, temps, targets, after, previous_distance, center_x,
-                    center_y, target_c, target_r, cos_t, sin_t, reward_params, s,
-                    di[j, _PAIR_A], alpha,
+            if extended:  # the cooperative rules' part: what j hears, its rate
+                _hold_value(q, di, acc, i)
+                carried, rate = _cooperative_feedback(
+                    rng, p, j, reached, share, next_value, acc, headings, turns, without, temps,
+                    targets, after, previous_distance, center_x, center_y, target_c, target_r,
+                    cos_t, sin_t, reward_params, di[j, _PAIR_S], di[j, _PAIR_A], alpha,
                 )  # fmt: skip
-            best = 0.0
-            if p.peng and traced:
-                best = q[j, s, 0]
-                for b in range(1, N_ACTIONS):
-                    if q[j, s, b] > best:
-                        best = q[j, s, b]
-            (
-                acc[j, _RATE], acc[j, _CURRENT], acc[j, _TRACE], acc[j, _ABS],
-                acc[j, _WEIGHT], acc[j, _LOW], acc[j, _HIGH], acc[j, _SLACK],
-            ) = _receive(
-                acc[j, _VALUE], acc[j, _RATE], acc[j, _CURRENT], acc[j, _TRACE],
-                acc[j, _ABS], acc[j, _WEIGHT], acc[j, _LOW], acc[j, _HIGH],
-                acc[j, _SLACK], heard, next_value, 1.0, rate, p.gamma, traced, p.peng,
-                best, p.step_parameters,
-            )  # fmt: skip
+            _deliver(p, q, di, acc, i, carried, next_value, weight, rate, parameters)
         # TDLearner.learn
         error = 0.0
         guarded = False
         if distributed and acc[j, _WEIGHT] != 0.0:
             error = _distributed_learn(q, stored, targets, di, acc, j)
         elif acc[j, _WEIGHT] != 0.0:
-            s = di[j, _PAIR_S]
-            a = di[j, _PAIR_A]
-            trace_here = ef[j, s * N_ACTIONS + a] if di[j, _ANY] else 0.0
-            current_step, trace_step, guarded = gain_guard(
-                acc[j, _RATE], trace_here, acc[j, _CURRENT], acc[j, _TRACE]
-            )
-            low = acc[j, _LOW] - acc[j, _SLACK]
-            high = acc[j, _HIGH] + acc[j, _SLACK]
-            if trace_step != 0.0:
-                # Q += step · E, kept in range. Outside the span E = 0, and Q + step·0
-                # = Q (Q never holds -0.0 and the step is finite), in range already.
-                values = qf[j, di[j, _SPAN_LOW] : di[j, _SPAN_HIGH]]
-                eligible = ef[j, di[j, _SPAN_LOW] : di[j, _SPAN_HIGH]]
-                for i in range(values.shape[0]):
-                    values[i], hit = clamp(values[i] + trace_step * eligible[i], low, high)
-                    guarded |= hit
-            q[j, s, a], hit = clamp(q[j, s, a] + current_step, low, high)
-            guarded |= hit
-            error = acc[j, _ABS] / acc[j, _WEIGHT]
+            error, guarded = _dense_learn(q, qf, ef, di, acc, j)
         guarded_steps += guarded
         total += error
         # feedback(sent) along the schedule: the learners upstream, nearest first, then
@@ -619,28 +571,11 @@ def _feed_back(
                     for b in range(1, N_ACTIONS):
                         if q[sender, s, b] > next_value:
                             next_value = q[sender, s, b]
-            # _deliver, written out: it runs n² times a step.
             i = receivers[e]
-            si = di[i, _PAIR_S]
-            traced = di[i, _ANY] != 0
-            if acc[i, _HAS] == 0.0:
-                acc[i, _VALUE] = q[i, si, di[i, _PAIR_A]]
-                acc[i, _HAS] = 1.0
-            best = 0.0
-            if p.peng and traced:
-                best = q[i, si, 0]
-                for b in range(1, N_ACTIONS):
-                    if q[i, si, b] > best:
-                        best = q[i, si, b]
-            (
-                acc[i, _RATE], acc[i, _CURRENT], acc[i, _TRACE], acc[i, _ABS],
-                acc[i, _WEIGHT], acc[i, _LOW], acc[i, _HIGH], acc[i, _SLACK],
-            ) = _receive(
-                acc[i, _VALUE], acc[i, _RATE], acc[i, _CURRENT], acc[i, _TRACE],
-                acc[i, _ABS], acc[i, _WEIGHT], acc[i, _LOW], acc[i, _HIGH],
-                acc[i, _SLACK], sent, next_value, edge_weights[e], alpha, p.gamma,
-                traced, p.peng, best, p.step_parameters,
-            )  # fmt: skip
+            carried = sent
+            weight = edge_weights[e]
+            rate = alpha
+            _deliver(p, q, di, acc, i, carried, next_value, weight, rate, parameters)
     return total / n_acting, guarded_steps
 
 
@@ -677,7 +612,9 @@ def _kernel(plan: Plan | None, step_size: Any = kernels.alpha_rate) -> Any:
             replace["_receive"] = njit(inline="always")(rebound(_message_py, own))
         run = _SPLICED.get("_run")
         if run is None:
-            run = _SPLICED["_run"] = splice(_run, (_episode, _feed_back, _joint_act, _joint_learn))
+            pieces = (_episode, _feed_back, _joint_act, _joint_learn)
+            pieces += (_dense_next, _hold_value, _deliver, _dense_learn)
+            run = _SPLICED["_run"] = splice(_run, pieces)
         copy = rebound(run, {**run.__globals__, **replace}, "_run" + suffix)
         kernel = _KERNELS[plan, step_size] = cached(folder)(copy)
     return kernel

@@ -270,22 +270,16 @@ def _joint_key_at(p, headings, cos_t, sin_t, target_x, target_y):
     return (high, low)
 
 
-# ------------------------------------------------- deferred environment feedback (next-decision)
-# bootstrap="next-decision" delivers a step's environment feedback in the next step's act, just
-# before the learner chooses. These two helpers are that delivery and TDLearner.learn, for the
-# general kernel only: the same learn arithmetic as the feed-back loop's, which stays written
-# inline there (its comment says why: array arguments of a helper called every step cost
-# reference counting), while a run that defers takes the general kernel anyway.
+# ---------------------------------------------------- a dense learner's message and learning
+# The engine's loop holds these spliced (mesa_rtd.compiled.splice: a compiled call there costs
+# the step loop its array arguments); the deferred feedback below calls them compiled.
 @_cached()
-def _deferred_dense(p, j, after, share, q, qf, ef, di, acc, alpha, epsilon):
-    """Dense learner ``j`` learns the pending ``share`` bootstrapping on its state ``after``.
+def _dense_next(p, q, j, after, epsilon):
+    """The value dense learner ``j`` bootstraps on from state ``after``.
 
-    ``environment_feedback(share, False)`` received with weight 1, then ``TDLearner.learn``
-    with both guards, on the current pair (the step's before): returns (error, guarded). The
-    step sums are reset first, as ``learn`` reset them after the messages of the step before.
+    max Q(after, ·), or for a rule that bootstraps on the chosen action the ε-greedy policy's
+    expectation, (1 − ε)·max + ε·mean (``EpsilonGreedy.expected_value``).
     """
-    for field in range(_HAS, _WEIGHT + 1):
-        acc[j, field] = 0.0
     next_value = q[j, after, 0]
     for b in range(1, N_ACTIONS):
         if q[j, after, b] > next_value:
@@ -293,25 +287,53 @@ def _deferred_dense(p, j, after, share, q, qf, ef, di, acc, alpha, epsilon):
     if p.sarsa_style:
         mean = compensated_mean(q[j, after])
         next_value = (1.0 - epsilon) * next_value + epsilon * mean
+    return next_value
+
+
+@_cached()
+def _hold_value(q, di, acc, i):
+    """The step's first message to learner ``i`` holds Q(s_t, a_t) of its pair (``_deliver``)."""
+    if acc[i, _HAS] == 0.0:
+        acc[i, _VALUE] = q[i, di[i, _PAIR_S], di[i, _PAIR_A]]
+        acc[i, _HAS] = 1.0
+
+
+@_cached()
+def _deliver(p, q, di, acc, i, carried, next_value, weight, rate, parameters):
+    """``TDLearner.receive`` of one message to dense learner ``i``, into its step sums.
+
+    The message carries the reward ``carried`` and the value ``next_value``, with ``weight``
+    (its influence decay) and step rate ``rate``; ``parameters`` are the step size's own.
+    """
+    _hold_value(q, di, acc, i)
+    si = di[i, _PAIR_S]
+    traced = di[i, _ANY] != 0
+    best = 0.0  # max Q(s_t, ·), for Peng's trace error
+    if p.peng and traced:
+        best = q[i, si, 0]
+        for b in range(1, N_ACTIONS):
+            if q[i, si, b] > best:
+                best = q[i, si, b]
+    (
+        acc[i, _RATE], acc[i, _CURRENT], acc[i, _TRACE], acc[i, _ABS], acc[i, _WEIGHT],
+        acc[i, _LOW], acc[i, _HIGH], acc[i, _SLACK],
+    ) = _receive(
+        acc[i, _VALUE], acc[i, _RATE], acc[i, _CURRENT], acc[i, _TRACE], acc[i, _ABS],
+        acc[i, _WEIGHT], acc[i, _LOW], acc[i, _HIGH], acc[i, _SLACK], carried, next_value,
+        weight, rate, p.gamma, traced, p.peng, best, parameters,
+    )  # fmt: skip
+
+
+@_cached()
+def _dense_learn(q, qf, ef, di, acc, j):
+    """``TDLearner.learn`` of dense learner ``j`` with both guards: (error, guarded).
+
+    Its step sums applied to its pair, and along its traces: Q += step · E, kept in range.
+    Outside the trace span E = 0, and Q + step·0 = Q (Q never holds -0.0 and the step is
+    finite), which lies in range already.
+    """
     s = di[j, _PAIR_S]
     a = di[j, _PAIR_A]
-    traced = di[j, _ANY] != 0
-    acc[j, _VALUE] = q[j, s, a]
-    acc[j, _HAS] = 1.0
-    best = 0.0
-    if p.peng and traced:
-        best = q[j, s, 0]
-        for b in range(1, N_ACTIONS):
-            if q[j, s, b] > best:
-                best = q[j, s, b]
-    (
-        acc[j, _RATE], acc[j, _CURRENT], acc[j, _TRACE], acc[j, _ABS], acc[j, _WEIGHT],
-        acc[j, _LOW], acc[j, _HIGH], acc[j, _SLACK],
-    ) = _receive(
-        acc[j, _VALUE], acc[j, _RATE], acc[j, _CURRENT], acc[j, _TRACE], acc[j, _ABS],
-        acc[j, _WEIGHT], acc[j, _LOW], acc[j, _HIGH], acc[j, _SLACK], share, next_value, 1.0,
-        alpha, p.gamma, traced, p.peng, best, (),
-    )  # fmt: skip
     trace_here = ef[j, s * N_ACTIONS + a] if di[j, _ANY] else 0.0
     current_step, trace_step, guarded = gain_guard(
         acc[j, _RATE], trace_here, acc[j, _CURRENT], acc[j, _TRACE]
@@ -327,6 +349,23 @@ def _deferred_dense(p, j, after, share, q, qf, ef, di, acc, alpha, epsilon):
     q[j, s, a], hit = clamp(q[j, s, a] + current_step, low, high)
     guarded |= hit
     return acc[j, _ABS] / acc[j, _WEIGHT], guarded
+
+
+# ------------------------------------------------- deferred environment feedback (next-decision)
+# bootstrap="next-decision" delivers a step's environment feedback in the next step's act, just
+# before the learner chooses: the loop's own message and learning, called (general kernel only).
+@_cached()
+def _deferred_dense(p, j, after, share, q, qf, ef, di, acc, alpha, epsilon):
+    """Dense learner ``j`` learns the pending ``share`` bootstrapping on its state ``after``.
+
+    ``environment_feedback(share, False)`` received with weight 1, then ``TDLearner.learn``
+    with both guards, on the current pair (the step's before): returns (error, guarded). The
+    step sums are reset first, as ``learn`` reset them after the messages of the step before.
+    """
+    for field in range(_HAS, _WEIGHT + 1):
+        acc[j, field] = 0.0
+    _deliver(p, q, di, acc, j, share, _dense_next(p, q, j, after, epsilon), 1.0, alpha, ())
+    return _dense_learn(q, qf, ef, di, acc, j)
 
 
 @_cached()
