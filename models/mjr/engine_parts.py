@@ -1,10 +1,12 @@
-"""The compiled pieces the arm's engine loop calls: physics, codes, per-episode steps.
+"""The compiled pieces of the arm's engine loop: physics, state layout, steps written once.
 
 Holds the arm's physics compiled (:data:`COMPILED_PHYSICS`), the layout of the learners' state in
-plain arrays, the rules' kernels as the loop inlines them, and the pieces of a run that are not
-its step: states that need the geometry, the cooperative rules' part of a message, the joint
-learner's keys and steps, the deferred feedback of ``bootstrap="next-decision"``, an episode's
-start and end. :mod:`mesa_rtd_models.mjr.engine` holds the loop; nothing here imports the model.
+plain arrays, the rules' kernels as the loop inlines them, and the loop's pieces: states that
+need the geometry, the cooperative rules' part of a message, the joint learner's keys, act and
+learning, a dense learner's bootstrap value, message and learning, the deferred feedback of
+``bootstrap="next-decision"``, an episode's start and end. :mod:`mesa_rtd_models.mjr.engine`
+holds the loop, with the pieces of its step spliced in (:func:`mesa_rtd.compiled.splice`);
+nothing here imports the model.
 """
 
 from __future__ import annotations
