@@ -44,7 +44,7 @@ physics is the same code), and they draw from a ``numpy.random.Generator`` seede
 the model's order. numba's ``Generator.random()`` and ``Generator.integers(low, high[, size])``
 advance the same bit generator as NumPy's and give the same numbers, so every ε-greedy draw,
 tie-break and random target matches; the generator's state after a run equals the model's too
-(:attr:`EngineResult.rng_state`).
+(:attr:`~mesa_rtd_models.mjr.engine_setup.EngineResult.rng_state`).
 
 Supported: every algorithm in :data:`~mesa_rtd_models.mjr.model.ALGORITHMS` (``random``: ε-greedy's
 draws at ε = 1, no feedback, NaN errors; lenient-q, distributed-q and difference rewards on
