@@ -38,7 +38,7 @@ from matplotlib.figure import Figure
 
 from mesa_rtd.validation import check_int
 from mesa_rtd.values import DenseQTable, SparseQTable
-from mesa_rtd_batch import sections
+from mesa_rtd_batch import palette, sections
 from mesa_rtd_batch.analysis import mean_ci
 from mesa_rtd_batch.executors import LocalProcesses
 from mesa_rtd_batch.store import atomic_write
@@ -446,11 +446,12 @@ def figure(frame: pd.DataFrame) -> Figure:
     over_size = success_by(final_checkpoint(frame), ["algorithm", "n_segments"])
     for ax, data, x in ((left, over_time, "episodes_trained"), (right, over_size, "n_segments")):
         for algorithm, part in data.groupby("algorithm", sort=False):
-            style = {"color": "black", "linestyle": "--"} if algorithm == "random" else {}
-            ax.plot(part[x], part["success"], marker="o", markersize=3, label=algorithm, **style)
-            ax.fill_between(part[x], part["low"], part["high"], alpha=0.15, **{
-                k: v for k, v in style.items() if k == "color"
-            })  # fmt: skip
+            # The one palette: a learner has the colour it has in every other figure.
+            style = palette.style(str(algorithm))
+            ax.plot(part[x], part["success"], markersize=3, label=algorithm, **style)
+            ax.fill_between(
+                part[x], part["low"], part["high"], alpha=0.15, color=style["color"], linewidth=0
+            )
         ax.axhline(GOAL_SUCCESS, color="grey", linewidth=0.8, linestyle=":")
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)

@@ -18,35 +18,37 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from matplotlib import colormaps
 from matplotlib.figure import Figure
 from scipy import stats
 
 from mesa_rtd.wirings import find_algorithm
-from mesa_rtd_batch import variants
-from mesa_rtd_batch.analysis import km_curve, mean_ci, reward_split, swept_parameters, wilson
+from mesa_rtd_batch import palette, variants
+from mesa_rtd_batch.analysis import (
+    km_curve,
+    km_median,
+    mean_ci,
+    reward_split,
+    swept_parameters,
+    wilson,
+)
 
-_STYLE = {
-    "jal": {"color": "black", "linestyle": "--"},
-    "random": {"color": "0.55", "linestyle": ":"},
-}
-#: The colour of each learner in the figures being drawn (:func:`colours`, set by
-#: :func:`make_figures` for the whole sweep, so that a learner looks the same in every panel).
-_COLOURS: dict[str, tuple] = {}
+#: The learners of the sweep being drawn (set by :func:`make_figures`), so that a learner's
+#: marker, numbered among its algorithm's variants, is the same in every figure of the sweep.
+_LEARNERS: list[str] = []
 
 
 def colours(learners: list[str]) -> dict[str, tuple]:
-    """One colour per learner, in sorted order from a palette of 20 (``jal`` black).
+    """Each learner's colour: its algorithm's, from the one palette (:mod:`mesa_rtd_batch.palette`).
 
-    The same learners give the same colours, so every figure of a sweep agrees.
+    The same learner has the same colour in every figure of every study.
     """
-    palette = colormaps["tab20"] if len(learners) > 10 else colormaps["tab10"]
-    shown = sorted(set(learners) - set(_STYLE))
-    return {name: palette(k % palette.N) for k, name in enumerate(shown)}
+    return {name: palette.colour(name) for name in learners}
 
 
 #: Episodes in the running mean of the RTD-error curves.
 SMOOTHING = 5
+#: The most learners a panel draws interval bands for (more, and the bands hide each other).
+MAX_BANDS = 4
 #: Natural range of each per-run measure, to clip intervals to.
 _RANGES = {
     "success_rate": (0.0, 1.0),
@@ -90,10 +92,12 @@ def _tasks(frame: pd.DataFrame) -> list[str]:
     return sorted(frame["task"].unique()) if "task" in frame and len(frame) else [""]
 
 
-def _style(algorithm: str) -> dict:
-    if algorithm in _STYLE:
-        return _STYLE[algorithm]
-    return {"color": _COLOURS[algorithm]} if algorithm in _COLOURS else {}
+def _style(learner: str, marker: bool = True) -> dict:
+    """The learner's colour, line style and (unless ``marker`` is false) marker."""
+    shown = palette.style(str(learner), _LEARNERS or None)
+    if not marker:
+        shown.pop("marker")
+    return shown
 
 
 def _save(figure: Figure, out: Path, name: str) -> list[Path]:
@@ -116,8 +120,12 @@ def _max_influence_distance(group: pd.DataFrame) -> int | None:
     return None if pd.isna(value) else int(value)
 
 
-def _mean_ci_curve(ax, table: pd.DataFrame, label: str, style: dict) -> None:
-    """Mean over seeds (columns) of each seed's running mean, with its 95% t interval."""
+def _mean_ci_curve(ax, table: pd.DataFrame, label: str, style: dict, band: bool = True) -> None:
+    """Mean over seeds (columns) of each seed's running mean, with its 95% t interval.
+
+    ``band=False`` draws the mean alone (a panel of many learners, whose bands would hide
+    one another).
+    """
     # Each seed's curve is smoothed over SMOOTHING episodes before the mean over seeds.
     table = table.rolling(SMOOTHING, min_periods=1).mean()
     mean = table.mean(axis=1)
@@ -125,6 +133,8 @@ def _mean_ci_curve(ax, table: pd.DataFrame, label: str, style: dict) -> None:
     sem = table.std(axis=1, ddof=1) / np.sqrt(seeds)
     half = stats.t.ppf(0.975, np.maximum(seeds - 1, 1)) * sem.fillna(0)
     line = ax.plot(mean.index, mean, label=label, linewidth=1.2, **style)
+    if not band:
+        return
     lower = np.maximum(mean - half, 0.0)
     # The bands as pixels in an SVG: as vectors, a sweep of many learners and tasks made a
     # figure of 9 MB.
@@ -171,12 +181,16 @@ def rtd_error_per_episode(frame: pd.DataFrame) -> Figure:
     axes = figure.subplots(rows, 2 * pairs, squeeze=False, sharex=True)
     learning = frame[frame["algorithm"].astype(str).map(_learns)]
     learning = learning[learning["MeanRTDError"].notna()]
+    banded = True
     for index, (task, n) in enumerate(cells):
         total_ax, step_ax = axes.flat[2 * index], axes.flat[2 * index + 1]
         splits = set()
         cell = learning[learning["n_segments"] == n]
         if "task" in cell:
             cell = cell[cell["task"] == task]
+        # Bands only where they can be told apart: over MAX_BANDS learners they cover each other.
+        band = cell["variant"].nunique() <= MAX_BANDS
+        banded = banded and band
         for variant, group in cell.groupby("variant"):
             algorithm = str(group["algorithm"].iloc[0])
             k = reward_split(algorithm, int(n), _max_influence_distance(group))
@@ -187,39 +201,49 @@ def rtd_error_per_episode(frame: pd.DataFrame) -> Figure:
             table = group.assign(total=error * group["Steps"], step=error).pivot_table(
                 index="Episode", columns="run", values=["total", "step"]
             )
-            style = _style(str(variant))
-            _mean_ci_curve(total_ax, table["total"], label, style)
-            _mean_ci_curve(step_ax, table["step"], label, style)
+            style = _style(str(variant), marker=False)
+            _mean_ci_curve(total_ax, table["total"], label, style, band)
+            _mean_ci_curve(step_ax, table["step"], label, style, band)
         scaled = f" (split reward: ×k, k = {', '.join(map(str, sorted(splits)))})" if splits else ""
-        where = f"{task}, " if task else ""
-        total_ax.set_title(f"{where}{n} segments: total per episode{scaled}", fontsize=9)
-        step_ax.set_title(f"{where}{n} segments: mean per step{scaled}", fontsize=9)
+        # The task on a line of its own: beside the size, two panels' titles ran into each other.
+        where = f"{task},\n" if task else ""
+        total_ax.set_title(f"{where}{n} segments: total per episode{scaled}", fontsize=8)
+        step_ax.set_title(f"{where}{n} segments: mean per step{scaled}", fontsize=8)
         total_ax.set_ylabel("Σ over steps of |RTD error| per agent")
         step_ax.set_ylabel("mean |RTD error| per agent and step")
         for ax in (total_ax, step_ax):
             ax.set_xlabel("episode")
     for ax in list(axes.flat)[2 * len(cells) :]:
         ax.set_visible(False)
-    handles, labels = axes.flat[0].get_legend_handles_labels()
-    if handles and len(tasks) > 1:  # one legend for every panel, beside them
-        figure.legend(handles, labels, loc="outside right upper", fontsize=7)
+    handles, labels = _legend_entries(axes.flat)
+    if handles and (len(tasks) > 1 or len(cells) > 1):  # one legend for every panel, beside them
+        figure.legend(handles, labels, loc="outside right upper", fontsize=8)
     elif handles:  # nothing learned: no legend, no warning
-        axes.flat[0].legend(fontsize=7)
+        axes.flat[0].legend(fontsize=8)
+    intervals = "95% CI bands" if banded else f"95% CI bands where ≤ {MAX_BANDS} learners"
     figure.suptitle(
         "Average RTD error for one agent per episode (cf. the paper's Fig. 8): total over the "
-        "episode (left) and mean per step (right); mean over seeds of "
-        f"{SMOOTHING}-episode running means, 95% CI; split-reward learners ×k"
+        "episode (left) and mean per step (right)\nmean over seeds of "
+        f"{SMOOTHING}-episode running means, {intervals}; split-reward learners ×k"
     )
     return figure
 
 
-def _by_size(runs: pd.DataFrame, column: str, share: bool = False) -> dict[str, pd.DataFrame]:
+def _by_size(runs: pd.DataFrame, column: str, kind: str = "mean") -> dict[str, pd.DataFrame]:
+    """Per learner, ``(n, estimate, low, high)`` of ``column`` at each n_segments.
+
+    ``kind`` is ``"mean"`` (t interval over seeds), ``"share"`` (of runs, Wilson) or ``"km"``
+    (Kaplan–Meier median of ``column`` as episodes to convergence, censored where the run did not
+    converge; infinite where not reached).
+    """
     curves = {}
     for algorithm, group in runs.groupby("variant"):
         rows = []
         for n, cell in group.groupby("n_segments"):
-            if share:
+            if kind == "share":
                 estimate = wilson(int(cell[column].sum()), len(cell))
+            elif kind == "km":
+                estimate = km_median(cell[column].to_numpy(), cell["converged"].to_numpy())
             else:
                 estimate = mean_ci(cell[column], *_RANGES.get(column, (-np.inf, np.inf)))
             rows.append((n, *estimate))
@@ -227,15 +251,49 @@ def _by_size(runs: pd.DataFrame, column: str, share: bool = False) -> dict[str, 
     return curves
 
 
-def _errorbar_panel(ax, curves: dict[str, pd.DataFrame], ylabel: str, bars: bool = True) -> None:
+def _legend_entries(axes) -> tuple[list, list[str]]:
+    """Every learner drawn in any of ``axes``, once, in the order first drawn.
+
+    A learner may be missing from the first panel (a task without it), so the legend is read
+    from all of them.
+    """
+    handles, labels = [], []
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            if label not in labels:
+                handles.append(handle)
+                labels.append(label)
+    return handles, labels
+
+
+def _all_zero(curves: dict[str, pd.DataFrame]) -> bool:
+    return all(
+        bool((curve[["mean", "high"]].fillna(0.0) == 0.0).all().all()) for curve in curves.values()
+    )
+
+
+def _errorbar_panel(
+    ax, curves: dict[str, pd.DataFrame], ylabel: str, bars: bool = True, top: float | None = None
+) -> None:
+    """One line per learner against n_segments, with its interval as error bars (``bars``).
+
+    ``top`` (a Kaplan–Meier panel): infinite values (a median or a bound never reached) are
+    drawn at ``top``, the median as an open marker, so that "not reached" is seen, not dropped.
+    """
     # Dodge the algorithms sideways a little so that equal values do not hide each other.
     offsets = np.linspace(-0.15, 0.15, len(curves)) if len(curves) > 1 else [0.0] * len(curves)
-    # Colours from the sweep's one map (_COLOURS), else from the curves' own.
-    own = colours(list(curves))
     for offset, (algorithm, curve) in zip(offsets, curves.items(), strict=True):
-        style = _style(algorithm) or {"color": own[algorithm]}
+        style = {**_style(algorithm), "markersize": 3.5}
+        unreached = None
+        if top is not None:
+            # A median not reached breaks the line (NaN) and is marked on the top line; an
+            # upper bound not reached runs to it.
+            unreached = curve["mean"] == np.inf
+            curve = curve.assign(
+                mean=curve["mean"].where(~unreached), high=curve["high"].replace([np.inf], top)
+            )
         if not bars:
-            ax.plot(curve["n"], curve["mean"], label=algorithm, marker="o", markersize=3, **style)
+            ax.plot(curve["n"], curve["mean"], label=algorithm, **style)
             continue
         ax.errorbar(
             curve["n"] + offset,
@@ -247,54 +305,100 @@ def _errorbar_panel(ax, curves: dict[str, pd.DataFrame], ylabel: str, bars: bool
                 np.clip(curve["high"] - curve["mean"], 0.0, None),
             ],
             label=algorithm,
-            marker="o",
-            markersize=3,
             capsize=2,
             **style,
         )
+        if unreached is not None and unreached.any():
+            ax.plot(
+                curve.loc[unreached, "n"] + offset, np.full(int(unreached.sum()), top),
+                linestyle="none", marker=style["marker"], markersize=6, fillstyle="none",
+                color=style["color"],
+            )  # fmt: skip
+    if top is not None:
+        ax.axhline(top, color="grey", linewidth=0.6, linestyle=":")
+        ax.set_ylim(0.0, top * 1.04)
     ax.set_xlabel("n_segments")
     ax.set_ylabel(ylabel)
+    ax.xaxis.get_major_locator().set_params(integer=True)
+
+
+def _none_panel(ax, label: str, text: str) -> None:
+    """A panel that says ``text`` instead of curves at zero everywhere."""
+    ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, fontsize=10)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.set_ylabel(label)
+
+
+#: The most learners a legend inside a panel holds; more, and it goes beside the panels.
+_LEGEND_INSIDE = 8
+#: Kinds of panel (:func:`_by_size`): a mean over seeds with bars, a share of runs without bars
+#: (the Wilson bars of 20 runs hide the curves; the tables give them), a Kaplan–Meier median.
+_KINDS = ("mean", "share", "km")
+
+
+def _ceiling_note(ax, curves: dict[str, pd.DataFrame]) -> None:
+    """Name the learners at the ceiling (≥ 0.99) at every n: their lines lie on each other."""
+    at_top = [name for name, curve in curves.items() if len(curve) and curve["mean"].min() >= 0.99]
+    if len(at_top) > 1:
+        # Named where they fit; counted where they would cover the panel (the tables name them).
+        names = "\n".join(at_top) if len(at_top) <= 4 else f"{len(at_top)} learners"
+        ax.text(
+            0.02, 0.02, "≥ 0.99 at every n:\n" + names, transform=ax.transAxes,
+            fontsize=7, va="bottom", ha="left", bbox={"facecolor": "white", "alpha": 0.8},
+        )  # fmt: skip
 
 
 def _panels(
-    runs: pd.DataFrame, panels: list[tuple[str, bool, str]], title: str, width: float
-) -> Figure:
-    """One error-bar panel per ``(measure, is_a_share_of_runs, y label)``, against n_segments.
+    runs: pd.DataFrame, panels: list[tuple[str, str, str]], title: str, width: float,
+    none: str | None = None,
+) -> Figure:  # fmt: skip
+    """One panel per ``(measure, kind, y label)`` (``kind`` in :data:`_KINDS`), against n.
 
-    A row of panels per task (:func:`with_variants`), each titled with its task.
+    A row of panels per task (:func:`with_variants`), each titled with its task. With ``none``,
+    a panel whose every value is 0 says ``none`` instead of drawing lines on the axis.
     """
     runs = runs if "variant" in runs else with_variants(runs, runs)
     tasks = _tasks(runs)
-    figure = Figure(figsize=(width, 4 * len(tasks)), layout="constrained")
+    figure = Figure(figsize=(width, 3.6 * len(tasks)), layout="constrained")
     axes = figure.subplots(len(tasks), len(panels), squeeze=False)
+    top = float(runs["convergence_episode"].max()) if "convergence_episode" in runs else None
     for row, task in zip(axes, tasks, strict=True):
         mine = runs[runs["task"] == task] if "task" in runs else runs
-        for ax, (column, share, label) in zip(row, panels, strict=True):
-            # Shares of runs: the Wilson bars of 20 runs would hide the curves (the tables
-            # give them).
-            _errorbar_panel(ax, _by_size(mine, column, share=share), label, bars=not share)
+        for ax, (column, kind, label) in zip(row, panels, strict=True):
+            curves = _by_size(mine, column, kind)
+            if none is not None and _all_zero(curves):
+                _none_panel(ax, label, none)
+            else:
+                _errorbar_panel(
+                    ax, curves, label, bars=kind != "share", top=top if kind == "km" else None
+                )
+                if column == "success_rate":
+                    _ceiling_note(ax, curves)
             if task:
-                ax.set_title(task, fontsize=8)
-    handles, labels = axes[0, 0].get_legend_handles_labels()
+                ax.set_title(task, fontsize=9)
+    handles, labels = _legend_entries(axes.flat)
     if handles:
-        if len(tasks) > 1:  # one legend for every row, beside the panels
-            figure.legend(handles, labels, loc="outside right upper", fontsize=7)
+        # One legend for every row, beside the panels; inside the first only where it fits.
+        if len(tasks) > 1 or len(handles) > _LEGEND_INSIDE:
+            figure.legend(handles, labels, loc="outside right upper", fontsize=8)
         else:
-            axes[0, 0].legend(fontsize=7)
+            axes[0, 0].legend(fontsize=8)
     figure.suptitle(title)
     return figure
 
 
 def success_and_convergence(runs: pd.DataFrame) -> Figure:
-    """Success, area under the success curve and share converged against n_segments.
+    """Success, Kaplan–Meier median episodes to convergence and share converged, against n.
 
-    The area (the share of all episodes that succeeded) separates learners that all end at
-    1.0 by how fast they got there.
+    The median is the speed measure of the verdicts (claim (a), *gets there faster*): it tells
+    apart learners that all end at 1.0 (named in the success panel, whose lines lie on each
+    other); a median never reached is drawn as an open marker on the panel's top line.
     """
     panels = [
-        ("success_rate", False, "success rate (final window)"),
-        ("success_area", False, "area under the success curve"),
-        ("converged", True, "share of runs converged (Wilson CIs in the tables)"),
+        ("success_rate", "mean", "success rate (final window)"),
+        ("convergence_episode", "km", "episodes to convergence (KM median)\ntop line: not reached"),
+        ("converged", "share", "share of runs converged (Wilson CIs in the tables)"),
     ]
     title = "Success and speed against the number of segments (95% CI)"
     return _panels(runs, panels, title, 16)
@@ -303,22 +407,23 @@ def success_and_convergence(runs: pd.DataFrame) -> Figure:
 def deadlock_rate(runs: pd.DataFrame) -> Figure:
     """Share of deadlocked episodes and of deadlocked runs against n_segments.
 
-    A panel that would be zero everywhere (no run deadlocked) is left out, and the title says so.
+    A panel that would be zero everywhere says "none" instead; the runs' panel is left out when
+    no run deadlocked, and the title says so.
     """
-    panels = [("deadlock_rate", False, "share of episodes deadlocked")]
+    panels = [("deadlock_rate", "mean", "share of episodes deadlocked")]
     title = "Learning deadlocks against the number of segments (95% CI)"
     if runs["deadlocked"].any():
-        panels.append(("deadlocked", True, "share of runs deadlocked"))
+        panels.append(("deadlocked", "share", "share of runs deadlocked"))
     else:
         title += "; no run deadlocked"
-    return _panels(runs, panels, title, 5.5 * len(panels))
+    return _panels(runs, panels, title, 5.5 * len(panels), none="none deadlocked")
 
 
 def behaviour(runs: pd.DataFrame) -> Figure:
     """Tip-path straightness and root rotation per successful episode, Q-learning vs λ variants."""
     panels = [
-        ("straightness", False, "path length / straight distance"),
-        ("root_rotation_per_step", False, "root rotation per step (°)"),
+        ("straightness", "mean", "path length / straight distance"),
+        ("root_rotation_per_step", "mean", "root rotation per step (°)"),
     ]
     title = "Behaviour in successful final-window episodes (95% CI)"
     return _panels(runs[runs["algorithm"].str.startswith("rtd-")], panels, title, 11)
@@ -362,11 +467,11 @@ def matched_controls(runs: pd.DataFrame) -> Figure:
                 if not points:
                     continue
                 data = np.array(points, dtype=float)
-                style = _style(learner)
+                style = {**_style(learner), "markersize": 3.5}
                 ax.errorbar(
                     data[:, 0], data[:, 1],
                     yerr=[data[:, 1] - data[:, 2], data[:, 3] - data[:, 1]],
-                    marker="o", markersize=3, capsize=2, label=f"{learner} vs {control}",
+                    capsize=2, label=f"{learner} vs {control}",
                     **style,
                 )  # fmt: skip
             ax.axhline(0.0, color="grey", linewidth=0.8)
@@ -374,7 +479,7 @@ def matched_controls(runs: pd.DataFrame) -> Figure:
             ax.set_xlabel("n_segments")
             ax.set_ylabel(label)
             ax.set_title(task, fontsize=9)
-    handles, labels = axes[0, 0].get_legend_handles_labels()
+    handles, labels = _legend_entries(axes.flat)
     if handles:
         figure.legend(handles, labels, loc="outside lower center", fontsize=8, ncols=2)
     figure.suptitle("Messages against none: each coordinating learner minus its matched control")
@@ -410,27 +515,38 @@ def convergence_curves(runs: pd.DataFrame) -> Figure:
             cell = runs[(runs["n_segments"] == n) & (runs["task"] == task)]
             for variant, group in cell.groupby("variant"):
                 times, share = km_curve(group["convergence_episode"], group["converged"])
-                ax.step(times, share, where="post", label=str(variant), **_style(str(variant)))
+                ax.step(
+                    times, share, where="post", label=str(variant),
+                    **_style(str(variant), marker=False),
+                )  # fmt: skip
             where = f"{task}, " if task else ""
             ax.set_title(f"{where}{n} segments", fontsize=9)
             ax.set_xlabel("episode")
             ax.set_ylim(-0.02, 1.02)
         row[0].set_ylabel("share of runs converged (Kaplan–Meier)")
-    handles, labels = axes[0, 0].get_legend_handles_labels()
+    handles, labels = _legend_entries(axes.flat)
     if handles:
-        figure.legend(handles, labels, loc="outside right upper", fontsize=7)
+        figure.legend(handles, labels, loc="outside right upper", fontsize=8)
     figure.suptitle("Kaplan–Meier: share of runs converged (never: censored)", x=0.35)
     return figure
 
 
 def make_figures(frame: pd.DataFrame, runs: pd.DataFrame) -> dict[str, Figure]:
     """Every figure of a sweep, by file name (without suffix), drawn but not written."""
+    per_run = per_run_figures(runs)  # sets the sweep's learners (_LEARNERS) first
+    return {"fig8_rtd_error": rtd_error_per_episode(with_variants(frame, runs)), **per_run}
+
+
+#: The figures :func:`redraw` cannot make: they need every episode's row, not each run's.
+EPISODE_FIGURES = ("fig8_rtd_error",)
+
+
+def per_run_figures(runs: pd.DataFrame) -> dict[str, Figure]:
+    """The figures of :func:`make_figures` that one row per run suffices for, by file name."""
     plain = runs
-    frame, runs = with_variants(frame, runs), with_variants(runs, runs)  # variants of the sweep
-    _COLOURS.clear()
-    _COLOURS.update(colours(list(runs["variant"].unique())))
+    runs = with_variants(runs, runs)
+    _LEARNERS[:] = sorted(map(str, runs["variant"].unique()))
     figures = {
-        "fig8_rtd_error": rtd_error_per_episode(frame),
         "success_convergence": success_and_convergence(runs),
         "deadlock": deadlock_rate(runs),
         "behaviour": behaviour(runs),
@@ -440,6 +556,25 @@ def make_figures(frame: pd.DataFrame, runs: pd.DataFrame) -> dict[str, Figure]:
         if variants.applies(plain):
             figures["matched_controls"] = matched_controls(plain)
     return figures
+
+
+def redraw(study: Path) -> list[Path]:
+    """Redraw a study's figures from its stored ``runs.csv``, where its sweep is not at hand.
+
+    Every figure but :data:`EPISODE_FIGURES` (left as they are); those of issue 16's long
+    arms too where the study holds them.
+
+    Returns:
+        The files written.
+    """
+    from mesa_rtd_batch import long_arms
+
+    study = Path(study)
+    runs = pd.read_csv(study / "runs.csv")
+    figures = per_run_figures(runs)
+    if long_arms.applies(runs):
+        figures["long_arms"] = long_arms.figure(runs)
+    return save_figures(figures, study)
 
 
 def save_figures(figures: dict[str, Figure], out: Path) -> list[Path]:

@@ -27,6 +27,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 from scipy import stats
 
+from mesa_rtd_batch import palette
 from mesa_rtd_batch.analysis import format_estimate, mean_ci, wilson
 from mesa_rtd_models.mjr import ALGORITHMS
 
@@ -241,12 +242,56 @@ METHOD = (
 )
 
 
-def markdown(runs: pd.DataFrame, table_of: Callable[[pd.DataFrame], str]) -> str:
-    """The study as markdown: the verdict, then the goal's rows and the full table."""
-    goal = verdict(runs)
-    shown = goal.copy()
+#: The study's long tables, each written beside the report under this name (heading: file).
+TABLE_FILES = {
+    "The goal, per modular configuration": "long_arms_goal.csv",
+    "Every learner across n": "long_arms_learners.csv",
+}
+
+
+def _goal_shown(runs: pd.DataFrame) -> pd.DataFrame:
+    shown = verdict(runs).copy()
     if not shown.empty:
         shown["p (fewer episodes)"] = shown["p (fewer episodes)"].map(lambda p: f"{p:.2g}")
+    return shown
+
+
+def tables(runs: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """The study's long tables by file name (:data:`TABLE_FILES`), as the report writes them."""
+    goal, learners = TABLE_FILES.values()
+    return {goal: _goal_shown(runs), learners: table(runs)}
+
+
+def stored_tables(
+    runs: pd.DataFrame, table_of: Callable[[pd.DataFrame], str]
+) -> list[tuple[str, str, pd.DataFrame, str]]:
+    """``(heading, file name, table, its markdown)`` of each long table, from ``runs``."""
+    frames = tables(runs)
+    return [
+        (heading, name, frames[name], table_of(frames[name]))
+        for heading, name in TABLE_FILES.items()
+        if not frames[name].empty
+    ]
+
+
+def linked(name: str, link: Callable[[str], str]) -> str:
+    """What stands for a long table in REPRODUCTION.md: a link to its file."""
+    return f"A row per configuration and n, with its intervals: {link(name)}."
+
+
+def markdown(
+    runs: pd.DataFrame,
+    table_of: Callable[[pd.DataFrame], str],
+    link: Callable[[str], str] | None = None,
+) -> str:
+    """The study as markdown: the verdict, then the goal's rows and the full table.
+
+    With ``link`` (the report writes :func:`tables` beside it), the two long tables are links
+    to their files instead.
+    """
+    goal = verdict(runs)
+    shown = _goal_shown(runs)
+    goal_file, learners_file = TABLE_FILES.values()
     return "\n".join(
         [
             METHOD,
@@ -267,11 +312,15 @@ def markdown(runs: pd.DataFrame, table_of: Callable[[pd.DataFrame], str]) -> str
             "",
             "### The goal, per modular configuration",
             "",
-            table_of(shown) if not shown.empty else "(no modular runs at n ≥ 15)",
+            "(no modular runs at n ≥ 15)"
+            if shown.empty
+            else table_of(shown)
+            if link is None
+            else linked(goal_file, link),
             "",
             "### Every learner across n",
             "",
-            table_of(table(runs)),
+            table_of(table(runs)) if link is None else linked(learners_file, link),
         ]
     )
 
@@ -300,35 +349,47 @@ def figure(runs: pd.DataFrame) -> Figure:
             continue
         points = [(n, *_share(g)) for n, g in mine.groupby("n_segments", sort=True)]
         n, share, low, high = map(np.array, zip(*points, strict=True))
-        ax.errorbar(n, share, yerr=[share - low, high - share], marker="o", capsize=2, label=name)
+        ax.errorbar(
+            n, share, yerr=[share - low, high - share], capsize=2, label=name,
+            **palette.style(name),
+        )  # fmt: skip
     for algorithm, marker in zip(FLAT, ("^", "s"), strict=True):
         mine = modular[modular["algorithm"] == algorithm]
         shares = mine.groupby(["learner", "n_segments"])["converged"].mean().reset_index()
         if not shares.empty:
             ax.scatter(
                 shares["n_segments"], shares["converged"], marker=marker, alpha=0.4,
-                label=f"{algorithm} (every size, decay)",
+                label=f"{algorithm} (every size, decay)", color=palette.colour(algorithm),
             )  # fmt: skip
     ax.set(xlabel="n_segments", ylabel="share of runs converged", ylim=(-0.03, 1.03))
     ax.set_title("Flat learners across n; modular configurations", fontsize=9)
     ax.legend(fontsize=6)
     for ax, n in zip(axes[1:], long, strict=True):
         at_n = modular[modular["n_segments"] == n]
+        # Each rule in its palette colour, each decay its own marker and dashes.
+        labels = sorted(
+            {
+                f"{a} module_decay={_shown(d)}"
+                for a, d in zip(at_n["algorithm"], at_n["module_decay"], strict=True)
+            }
+        )
         for (algorithm, decay), group in at_n.groupby(
             ["algorithm", at_n["module_decay"].map(_shown)], sort=True
         ):
             points = [(size, *_share(g)) for size, g in group.groupby("module_size", sort=True)]
             size, share, low, high = map(np.array, zip(*points, strict=True))
             ax.errorbar(
-                size, share, yerr=[share - low, high - share], marker="o", capsize=2,
+                size, share, yerr=[share - low, high - share], capsize=2,
                 label=f"{algorithm} decay={decay}",
+                **palette.style(f"{algorithm} module_decay={decay}", labels),
             )  # fmt: skip
         for flat, style in ((n, "--"), (REFERENCE_SEGMENTS, ":")):
             for name in FLAT.values():
                 mine = runs[(runs["algorithm"] == name) & (runs["n_segments"] == flat)]
                 if len(mine):
                     ax.axhline(
-                        mine["converged"].mean(), linestyle=style, color="grey", linewidth=1,
+                        mine["converged"].mean(), linestyle=style, color=palette.colour(name),
+                        linewidth=1,
                         label=f"{name} at n={flat}",
                     )  # fmt: skip
         ax.set(xlabel="module_size", ylim=(-0.03, 1.03), title=f"n = {n}")

@@ -285,10 +285,15 @@ def reading(runs: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def section_text(frame: pd.DataFrame, seconds: float, out: Path, command: str) -> str:
-    """The section: the literature table, the instrument on both plays, how it was made."""
+def section_text(frame: pd.DataFrame, seconds: float, out: Path, command: str, link=None) -> str:
+    """The section: the literature table, the instrument on both plays, how it was made.
+
+    With ``link`` (a function of a file name, :func:`mesa_rtd_batch.sections.linker`), the
+    instrument's per-cell tables are files in ``out`` (:func:`mesa_rtd_batch.variants.tables`,
+    written by the caller) and the section links them.
+    """
     runs = per_run(frame)
-    instrument = variants.markdown(runs, markdown_table)
+    instrument = variants.markdown(runs, markdown_table, link)
     n = runs["seed"].nunique()
     return "\n".join(
         [
@@ -317,7 +322,9 @@ def section_text(frame: pd.DataFrame, seconds: float, out: Path, command: str) -
             "",
             reading(runs),
             "",
-            f"Per-run data: `{out.as_posix()}/runs.csv` (the sweep's rows: its `--out`).",
+            f"Per-run data: `{out.as_posix()}/runs.csv` (the sweep's rows: its `--out`)."
+            if link is None
+            else f"Per-run data: {link('runs.csv')} (the sweep's rows: its `--out`).",
         ]
     )
 
@@ -396,8 +403,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         seconds = time.perf_counter() - start
     command = "python -m mesa_rtd_batch.positive_controls"
     args.study.mkdir(parents=True, exist_ok=True)
-    per_run(frame).to_csv(args.study / "runs.csv", index=False)
-    text = section_text(frame, seconds, args.study, command)
+    runs = per_run(frame)
+    runs.to_csv(args.study / "runs.csv", index=False)
+    # The instrument's per-cell tables beside the file, which links them.
+    for name, table in variants.tables(runs).items():
+        table.to_csv(args.study / name, index=False)
+    link = sections.linker(args.study, args.markdown)
+    text = section_text(frame, seconds, args.study, command, link)
     old = args.markdown.read_text(encoding="utf-8") if args.markdown.exists() else ""
     args.markdown.write_text(sections.with_section(old, args.section, text), encoding="utf-8")
     print(f"positive controls: {len(frame)} rows in {seconds:.0f} s → {args.out}, {args.markdown}")

@@ -8,10 +8,12 @@ Holds :func:`write_report`, which ``mesa-rtd report`` and ``mesa-rtd compare`` c
 from __future__ import annotations
 
 import contextlib
+import itertools
 import json
 import math
 import numbers
 import os
+import re
 import shlex
 import shutil
 import tempfile
@@ -405,18 +407,22 @@ def write_report(
     else:
         claims = analysis.claims(runs)
     applies = variants.applies(runs)
-    study = variants.markdown(runs, markdown_table) if applies else None
-    # Every comparison of the study, and its verdicts per task, as files beside the report.
+    link = sections.linker(out, reproduction)
+    study = variants.markdown(runs, markdown_table, link) if applies else None
+    # Every comparison of the study, its per-cell tables and its verdicts per task, as files
+    # beside the report (REPRODUCTION.md shows the verdicts and the decisive cells, and links
+    # these).
     meta_tables = (
-        {"comparisons.csv": variants.comparisons(runs), "verdicts.csv": variants.verdicts(runs)}
-        if applies
-        else {}
+        {**variants.tables(runs), "verdicts.csv": variants.verdicts(runs)} if applies else {}
     )
+    if isinstance(claims, dict):
+        meta_tables[CLAIMS_FILE] = claims_table(claims)
     figures = make_figures(frame, runs)
     # Issue 16's study of modular influence traces, where the sweep holds it.
-    long = long_arms.markdown(runs, markdown_table) if long_arms.applies(runs) else None
+    long = long_arms.markdown(runs, markdown_table, link) if long_arms.applies(runs) else None
     if long is not None:
         figures["long_arms"] = long_arms.figure(runs)
+        meta_tables.update(long_arms.tables(runs))
     # The commands that regenerate the file name the folders this report was made from.
     command = f"mesa-rtd report {sections.quoted(data)} --out {sections.quoted(out)}"
     command += " --reproduction "
@@ -427,6 +433,26 @@ def write_report(
     meta["_tables"] = meta_tables
     files = _write_files(out, figures, runs, table, meta, (claims, study), reproduction, section)
     return {"summary": table, "runs": runs, "claims": claims, "study": study, "files": files}
+
+
+#: The file beside a report of several tasks that holds every line of each claim's evidence.
+CLAIMS_FILE = "claims.csv"
+
+
+def claims_table(claims: dict[str, list]) -> pd.DataFrame:
+    """Every line of each task's claims, one row each: what REPRODUCTION.md sums up per task.
+
+    Columns ``task``, ``claim`` (its key), ``statement``, ``verdict``, ``line`` (a line of the
+    evidence, in order: the rule, then one per pair or n).
+    """
+    rows = [
+        (task, claim.key, claim.statement, claim.verdict, line)
+        for task, task_claims in claims.items()
+        for claim in task_claims
+        for line in claim.evidence.splitlines()
+        if line.strip()
+    ]
+    return pd.DataFrame(rows, columns=["task", "claim", "statement", "verdict", "line"])
 
 
 def _sweep_model(data: Path) -> str:
@@ -658,6 +684,87 @@ def _claim_lines(claims: list, level: str = "###") -> list[str]:
     return lines
 
 
+def summary_links(link) -> str:
+    """What stands for the summary table: links to the files that hold it (``link(name)``)."""
+    # summary.md is named, not linked: the docs would read a link to it as one to a page.
+    return (
+        "Every learner at every n, each measure with its 95% interval: "
+        f"{link('summary.csv')} (estimate, low, high as numbers; as text, `summary.md` beside "
+        f"it); one row per run: {link('runs.csv')}."
+    )
+
+
+def _table_after(text: str, heading: str) -> tuple[int, int] | None:
+    """Where the table right under the heading ``heading`` (any level) lies in ``text``."""
+    match = re.search(rf"^#+ {re.escape(heading)}\n\n((?:\|.*\n)+)", text, re.M)
+    return None if match is None else match.span(1)
+
+
+def relink(reproduction: Path, section: str | None, study: Path) -> list[str]:
+    """Put a section's long tables in files beside it, from the study's stored files.
+
+    For a section whose sweep is not at hand (its rows are not kept): the tables the report
+    now writes beside the file are rebuilt from the study's stored ``runs.csv`` and
+    ``summary.md``, and each replaces its table in the section only where it is the section's
+    table character for character, so no number changes; a table that differs is left in
+    place and named. ``section`` ``None`` is the part of the file outside every section (the
+    paper's sweep).
+
+    Returns:
+        What was done, a line per table.
+
+    Raises:
+        ValueError: If the file or the study's files cannot be read.
+    """
+    reproduction, study = Path(reproduction), Path(study)
+    text = sections.read_file(reproduction, "--markdown")
+    spans = {name: (start, end) for name, start, end in sections._spans(text)}
+    if section is None:
+        # The paper's sweep: the longest stretch between sections (the verdicts are above it).
+        bounds = sorted([(0, 0), *spans.values(), (len(text), len(text))])
+        start, end = max(
+            ((a[1], b[0]) for a, b in itertools.pairwise(bounds)),
+            key=lambda gap: gap[1] - gap[0],
+        )
+    elif section in spans:
+        start, end = spans[section]
+    else:
+        raise ValueError(f"--markdown {reproduction} holds no section {section!r}")
+    part = text[start:end]
+    link = sections.linker(study, reproduction)
+    done: list[str] = []
+    # (heading, its table as the study's stored files give it, the files to write, the text)
+    wanted = []
+    stored = study / "summary.md"
+    if stored.is_file():
+        wanted.append(("Summary table", stored.read_text().strip(), {}, summary_links(link)))
+    runs = pd.read_csv(study / "runs.csv") if (study / "runs.csv").is_file() else None
+    if runs is not None and long_arms.applies(runs):
+        for heading, name, frame, shown in long_arms.stored_tables(runs, markdown_table):
+            wanted.append((heading, shown, {name: frame}, long_arms.linked(name, link)))
+    for heading, table, files, replacement in wanted:
+        where = _table_after(part, heading)
+        if where is None:
+            done.append(f"{heading}: no table under it (already linked?)")
+            continue
+        if part[where[0] : where[1]].strip() != table:
+            done.append(f"{heading}: the section's table differs from the study's; left in place")
+            continue
+        for name, frame in files.items():
+            frame.to_csv(study / name, index=False)
+        part = part[: where[0]] + replacement + "\n" + part[where[1] :]
+        done.append(f"{heading}: linked")
+    sections.write_file(reproduction, text[:start] + part + text[end:], "--markdown")
+    return done
+
+
+def _file_link(files: list[Path], name: str, base: Path) -> str:
+    """A Markdown link to the report's file ``name``, relative to ``base`` (REPRODUCTION.md's)."""
+    (path,) = [f for f in files if f.name == name]
+    shown = Path(os.path.relpath(path.resolve(), base.resolve()))
+    return f"[`{name}`]({shown.as_posix()})"
+
+
 def _reproduction(
     meta: dict[str, Any],
     table: pd.DataFrame,
@@ -739,13 +846,26 @@ def _reproduction(
             "",
         ]
     if isinstance(claims, dict):
+        from mesa_rtd_batch import summary
+
+        # One row per task and claim: the per-pair lines would make the file thousands of
+        # lines long; they are in claims.csv, and each claim's rule is as for the paper's sweep.
         lines += [
             "Each task variant separately, with the paper's rule (no limit on the influence "
-            "distance).",
+            "distance), each claim judged as for the paper's own sweep. Every line of the "
+            f"evidence (each pair, each n) is in {_file_link(files, CLAIMS_FILE, base)}.",
+            "",
+            "| task | claim | verdict | numbers |",
+            "|---|---|---|---|",
+            *(
+                f"| {task} | ({claim.key}) {claim.statement} | "
+                f"{_VERDICT_MARK.get(claim.verdict, claim.verdict)} | "
+                f"{summary.claim_numbers(claim)} |"
+                for task, task_claims in claims.items()
+                for claim in task_claims
+            ),
             "",
         ]
-        for task, task_claims in claims.items():
-            lines += [f"### Under {task}", "", *_claim_lines(task_claims, "####")]
     else:
         lines += _claim_lines(claims)
     if study is not None:
@@ -757,7 +877,15 @@ def _reproduction(
             study,
             "",
         ]
-    lines += ["## Summary table", "", markdown_table(table), "", "## Figures", ""]
+    lines += [
+        "## Summary table",
+        "",
+        # Hundreds of rows (every learner at every n of every task): beside the file, not in it.
+        summary_links(lambda name: _file_link(files, name, base)),
+        "",
+        "## Figures",
+        "",
+    ]
     for figure in figures:
         try:
             shown = figure.resolve().relative_to(base.resolve())
@@ -765,3 +893,47 @@ def _reproduction(
             shown = figure
         lines.append(f"![{figure.stem}]({shown.as_posix()})")
     return "\n".join(lines) + "\n"
+
+
+def build_parser():
+    """The parser of ``python -m mesa_rtd_batch.report`` (read by the CLI reference)."""
+    parser = sections._OneLineParser(
+        prog="python -m mesa_rtd_batch.report",
+        description="Replace a REPRODUCTION.md section's long tables by links to the files of "
+        "its study folder that hold them (rebuilt from the folder's runs.csv and summary.md), "
+        "only where they are the same tables; for a section whose sweep is not at hand.",
+    )
+    parser.add_argument("study", type=Path, help="the section's study folder (its --out)")
+    parser.add_argument(
+        "--section", help="the section (default: the paper's sweep, outside every section)"
+    )
+    parser.add_argument(
+        "--markdown", type=Path, default=Path("REPRODUCTION.md"),
+        help="the file (default: REPRODUCTION.md)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--redraw", action="store_true",
+        help="also redraw the study's figures from its runs.csv (all but the per-episode "
+        "fig8_rtd_error)",
+    )  # fmt: skip
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m mesa_rtd_batch.report STUDY [--section NAME] [--redraw]``: :func:`relink`."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        for line in relink(args.markdown, args.section, args.study):
+            print(line)
+        if args.redraw:
+            from mesa_rtd_batch.figures import redraw
+
+            print(f"redrawn: {', '.join(path.name for path in redraw(args.study))}")
+    except (OSError, ValueError) as error:
+        parser.error(str(error))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -147,6 +147,17 @@ def check_path(path: Path, flag: str) -> None:
         )
 
 
+def linker(folder: Path, markdown: Path | None):
+    """A function giving a Markdown link to a file of ``folder``, from ``markdown``'s folder.
+
+    Without ``markdown`` (no file to link from), the name in code quotes.
+    """
+    if markdown is None:
+        return lambda name: f"`{name}`"
+    where = Path(os.path.relpath(Path(folder).resolve(), Path(markdown).resolve().parent))
+    return lambda name: f"[`{name}`]({(where / name).as_posix()})"
+
+
 def quoted(path: Path) -> str:
     """``path`` as a shell word of the regeneration commands."""
     return shlex.quote(Path(path).as_posix())

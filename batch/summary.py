@@ -29,30 +29,37 @@ STUDIES = {
 }
 
 
+def claim_numbers(claim: analysis.Claim) -> str:
+    """The numbers behind a claim's verdict, in one line (the verdict tables' *numbers*).
+
+    (a) and (d) count the pairs their evidence lists (held ``✔``, half ``(½)``); (b) and (c)
+    give their evidence's first line.
+    """
+    first = claim.evidence.split("\n")[0]
+    numbers = first if len(first) <= 160 else first[:157] + "…"
+    if claim.key == "a":
+        held = sum("✔" in line for line in claim.evidence.splitlines())
+        tested = sum(line.startswith("- n=") and "log-rank" in line
+                     for line in claim.evidence.splitlines())  # fmt: skip
+        numbers = f"{held} of {tested} (RTD variant, n) pairs much faster than JAL"
+    elif claim.key == "d":
+        pairs = [line for line in claim.evidence.splitlines() if line.startswith("- n=")]
+        held = sum(line.endswith("✔") for line in pairs)
+        half = sum(line.endswith("(½)") for line in pairs)
+        numbers = f"{held} of {len(pairs)} (λ variant, n) pairs hold, {half} half"
+    return numbers
+
+
 def _paper(root: Path) -> list[str]:
     path, link = STUDIES["paper"]
     if not (root / path).exists():
         return [f"| (a)–(d) | the paper's task | not regenerated | `{path}` missing | – |"]
     runs = pd.read_csv(root / path)
-    lines = []
-    for claim in analysis.claims(runs):
-        first = claim.evidence.split("\n")[0]
-        numbers = first if len(first) <= 160 else first[:157] + "…"
-        if claim.key == "a":
-            held = sum("✔" in line for line in claim.evidence.splitlines())
-            tested = sum(line.startswith("- n=") and "log-rank" in line
-                         for line in claim.evidence.splitlines())  # fmt: skip
-            numbers = f"{held} of {tested} (RTD variant, n) pairs much faster than JAL"
-        elif claim.key == "d":
-            pairs = [line for line in claim.evidence.splitlines() if line.startswith("- n=")]
-            held = sum(line.endswith("✔") for line in pairs)
-            half = sum(line.endswith("(½)") for line in pairs)
-            numbers = f"{held} of {len(pairs)} (λ variant, n) pairs hold, {half} half"
-        lines.append(
-            f"| ({claim.key}) {claim.statement} | the paper's (fixed target, 1000 steps) | "
-            f"**{claim.verdict}** | {numbers} | [detail]({link}) |"
-        )
-    return lines
+    return [
+        f"| ({claim.key}) {claim.statement} | the paper's (fixed target, 1000 steps) | "
+        f"**{claim.verdict}** | {claim_numbers(claim)} | [detail]({link}) |"
+        for claim in analysis.claims(runs)
+    ]
 
 
 def _study(root: Path, key: str, title: str) -> list[str]:

@@ -500,35 +500,113 @@ def _shown(frame: pd.DataFrame) -> pd.DataFrame:
     return frame
 
 
-def markdown(runs: pd.DataFrame, table_of: Callable[[pd.DataFrame], str]) -> str:
-    """The study as markdown: a verdict per task, then the tables (``table_of`` renders one)."""
+#: The per-cell tables of the study, each written beside the report as a file of this name.
+CELL_FILES = {
+    "coordination": "coordination.csv",
+    "own rule": "rtd_vs_own_rule.csv",
+    "cooperative": "rtd_vs_cooperative.csv",
+}
+
+
+def _cell_text(frame: pd.DataFrame) -> pd.DataFrame:
+    """``frame`` with its verdicts spelt ``yes``/``no``/``n/i`` (as the tables show them)."""
+    frame = frame.copy()
+    for column in ("ends better", "faster"):
+        if column in frame:
+            frame[column] = frame[column].map(
+                lambda v: "n/i" if v is None else "yes" if v else "no"
+            )
+    return frame
+
+
+def _cell_tables(runs: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    return {
+        "coordination": coordination(runs),
+        "own rule": rtd_against_no_messages(runs),
+        "cooperative": rtd_against_cooperative(runs),
+    }
+
+
+def tables(runs: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """The study's files beside the report: every comparison and each per-cell table, by name."""
+    files = {"comparisons.csv": comparisons(runs)}
+    for key, frame in _cell_tables(runs).items():
+        if len(frame):
+            files[CELL_FILES[key]] = _cell_text(frame)
+    return files
+
+
+def _decisive(
+    frame: pd.DataFrame, table_of: Callable[[pd.DataFrame], str],
+    link: Callable[[str], str] | None, key: str,
+) -> list[str]:  # fmt: skip
+    """The cells of ``frame`` where either verdict is yes, and where the others are.
+
+    Without ``link`` (no file beside to hold the rest), every cell.
+    """
+    if link is None:
+        return [table_of(_shown(frame))]
+    yes = frame["ends better"].map(lambda v: v is True) | frame["faster"].map(lambda v: v is True)
+    unknown = frame["ends better"].map(lambda v: v is None) & frame["faster"].map(
+        lambda v: v is None
+    )
+    counts = (
+        f"Yes in {int(yes.sum())} of {len(frame)} cells (either measure); no in "
+        f"{int((~yes & ~unknown).sum())}; uninformative for both measures in "
+        f"{int(unknown.sum())}. Every cell, with its learner, control, p and numbers: "
+        f"{link(CELL_FILES[key])}."
+    )
+    if not yes.any():
+        return [counts]
+    return [counts, "", table_of(_shown(frame[yes]))]
+
+
+def markdown(
+    runs: pd.DataFrame,
+    table_of: Callable[[pd.DataFrame], str],
+    link: Callable[[str], str] | None = None,
+) -> str:
+    """The study as markdown: a verdict per task, then the cells where a verdict is yes.
+
+    Args:
+        runs: The study's runs (:func:`mesa_rtd_batch.analysis.per_run`).
+        table_of: Renders a table as markdown.
+        link: Renders a link to a file beside the report (:data:`CELL_FILES`,
+            ``comparisons.csv``, written from :func:`tables`), which holds every cell of each
+            table; without it (no files beside), every cell is shown.
+    """
+    cells = _cell_tables(runs)
     sections = [
         table_of(verdicts(runs)),
         "",
         "`n/i`: every comparison of the cell uninformative for that measure (both learners at "
-        "the ceiling or the floor).",
+        "the ceiling or the floor)."
+        + (
+            " Every comparison of every cell, each coordinating learner against its matched "
+            f"control, is in {link('comparisons.csv')}."
+            if link is not None
+            else ""
+        ),
         "",
         "### Does coordination matter? Each coordinating learner against its matched control",
         "",
         "Per cell, the candidate with the smallest adjusted p for each measure, and its "
-        "control; every comparison is in `comparisons.csv` beside the figures.",
+        "control" + ("; shown where either verdict is yes." if link is not None else "."),
         "",
-        table_of(_shown(coordination(runs))),
+        *_decisive(cells["coordination"], table_of, link, "coordination"),
     ]
-    rtd = rtd_against_no_messages(runs)
-    if len(rtd):
+    if len(cells["own rule"]):
         sections += [
             "",
             "### Does RTD beat its own rule without messages?",
             "",
-            table_of(_shown(rtd)),
+            *_decisive(cells["own rule"], table_of, link, "own rule"),
         ]
-    cooperative = rtd_against_cooperative(runs)
-    if len(cooperative):
+    if len(cells["cooperative"]):
         sections += [
             "",
             "### Does RTD beat the cooperative baselines?",
             "",
-            table_of(_shown(cooperative)),
+            *_decisive(cells["cooperative"], table_of, link, "cooperative"),
         ]
     return "\n".join(sections)

@@ -27,10 +27,12 @@ def test_figures_of_a_sweep_in_which_every_run_converged(easy_episodes):
         if isinstance(collection, LineCollection)
         for segment in collection.get_segments()
     ]
-    # 2 arm sizes × (3 algorithms × 3 barred panels: success, its area, deadlocked episodes;
-    # the share converged is drawn without bars and no run deadlocked, so that panel is left out
-    # + the 2 RTD variants × 2 behaviour panels)
-    assert len(bars) == 2 * (3 * 3 + 2 * 2)
+    # 2 arm sizes × (3 algorithms × 2 barred panels: success, Kaplan–Meier median; the share
+    # converged is drawn without bars, and no episode or run deadlocked, so the deadlock figure
+    # draws no line but says "none" + the 2 RTD variants × 2 behaviour panels)
+    assert len(bars) == 2 * (3 * 2 + 2 * 2)
+    (deadlock,) = drawn[1].axes
+    assert not deadlock.lines and [t.get_text() for t in deadlock.texts] == ["none deadlocked"]
     for (_, low), (_, high) in bars:  # each error bar goes from its low end up to its high end
         assert low <= high
     assert set(figures.make_figures(frame, runs)) == {
@@ -67,4 +69,4 @@ def test_a_sweep_of_several_tasks_gets_a_row_of_panels_per_task(easy_episodes):
     (legend,) = success.legends  # one for the figure, naming learners
     assert {text.get_text() for text in legend.get_texts()} == set(labelled["variant"])
     titles = [ax.get_title() for ax in drawn["fig8_rtd_error"].axes if ax.get_visible()]
-    assert any(title.startswith("reward=sparse, 4 segments") for title in titles)
+    assert any(title.startswith("reward=sparse,\n4 segments") for title in titles)

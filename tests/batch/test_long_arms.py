@@ -122,5 +122,9 @@ def test_the_report_writes_the_section(tmp_path, capsys):
     assert text.startswith("# Reproduction\n\nThe paper's part.\n")
     assert "<!-- section: Beyond the paper -->" in text and "## Beyond the paper" in text
     assert "### Long arms: modular influence traces against flat RTD" in text
-    assert "rtd-modular-q size=3 decay=0" in text and "#### Verdict" in text
+    assert "#### Verdict" in text
+    # The long tables are files beside the report, linked from the section.
+    for name in long_arms.TABLE_FILES.values():
+        assert f"[`{name}`](report/{name})" in text
+    assert "rtd-modular-q size=3 decay=0" in (report / "long_arms_learners.csv").read_text()
     assert (report / "long_arms.png").exists() and "long_arms.png" in text

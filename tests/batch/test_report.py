@@ -233,3 +233,52 @@ def test_summary_csv_holds_numbers_and_the_markdown_the_text(folder, capsys):
     low, high = summary["converged low"].iloc[0], summary["converged high"].iloc[0]
     estimate = summary["converged"].iloc[0]
     assert f"{estimate:.2f} [{low:.2f}, {high:.2f}]" in text
+
+
+def test_the_summary_table_is_a_file_beside_reproduction_not_in_it(folder, tmp_path):
+    reproduction = tmp_path / "R.md"
+    write_report(folder, tmp_path / "report", reproduction=reproduction)
+    text = reproduction.read_text()
+    assert "| rtd-q | 3 | 2 |" not in text  # the table's row, in summary.md only
+    for name in ("summary.csv", "runs.csv"):
+        assert f"[`{name}`](report/{name})" in text
+    # Named, not linked: the docs would take a link to a .md file for one to a page.
+    assert "`summary.md`" in text and "](report/summary.md)" not in text
+
+
+def test_relink_puts_a_stale_sections_summary_table_in_its_file(folder, tmp_path):
+    from mesa_rtd_batch import report as module
+    from mesa_rtd_batch.report import markdown_table, relink
+
+    study = tmp_path / "study"
+    write_report(folder, study)
+    table = (study / "summary.md").read_text().strip()
+    stale = f"## Old\n\n### Summary table\n\n{table}\n\n### Figures\n"
+    other = "## Other\n\n### Summary table\n\n| a |\n|---|\n| 1 |\n"
+    path = tmp_path / "R.md"
+    path.write_text(
+        "# R\n\n<!-- section: Old -->\n" + stale + "<!-- end of section: Old -->\n"
+        "<!-- section: Other -->\n" + other + "<!-- end of section: Other -->\n"
+    )
+    assert relink(path, "Other", study) == [
+        "Summary table: the section's table differs from the study's; left in place"
+    ]
+    assert relink(path, "Old", study) == ["Summary table: linked"]
+    text = path.read_text()
+    assert table not in text and "| 1 |" in text  # the other section's table is its own
+    assert module.summary_links(lambda name: f"[`{name}`](study/{name})") in text
+    assert markdown_table is module.markdown_table
+    assert relink(path, "Old", study) == ["Summary table: no table under it (already linked?)"]
+
+
+def test_relinks_command_refuses_a_missing_section_in_one_line(folder, tmp_path, capsys):
+    from mesa_rtd_batch.report import main as relink_main
+
+    path = tmp_path / "R.md"
+    path.write_text("# R\n")
+    with pytest.raises(SystemExit) as raised:
+        relink_main([str(folder), "--section", "Nope", "--markdown", str(path)])
+    err = capsys.readouterr().err
+    assert raised.value.code == 2 and err.count("\n") == 1
+    assert "holds no section 'Nope'" in err
+    assert path.read_text() == "# R\n"

@@ -172,3 +172,25 @@ def test_rtd_is_read_against_the_cooperative_baselines_when_they_ran():
     assert variants.rtd_against_no_messages(runs).iloc[0]["ends better"]
     text = variants.markdown(runs, lambda frame: frame.to_string())
     assert "### Does RTD beat the cooperative baselines?" in text
+
+
+def test_with_files_beside_it_the_markdown_shows_the_decisive_cells_and_links_the_rest():
+    decisive = _runs({("rtd-q", None): HIGH, ("rtd-q", 0): LOW, ("random", None): [0.0] * 6})
+    even = _runs({("rtd-q", None): LOW, ("rtd-q", 0): LOW, ("random", None): [0.0] * 6}, n=5)
+    runs = pd.concat([decisive, even], ignore_index=True)
+    full = variants.markdown(runs, lambda frame: frame.to_string())
+    assert full.count("rtd-q max_influence_distance=0") >= 2  # both cells, each table
+    text = variants.markdown(
+        runs, lambda frame: frame.to_string(), lambda name: f"[`{name}`](study/{name})"
+    )
+    assert "Yes in 1 of 2 cells (either measure); no in 1" in text
+    for name in ("comparisons.csv", "coordination.csv", "rtd_vs_own_rule.csv"):
+        assert f"[`{name}`](study/{name})" in text
+    coordination = text.split("### Does coordination matter?")[1].split("###")[0]
+    table = coordination.strip().split("\n\n")[-1]
+    assert " 4 " in table and " 5 " not in table  # the decisive cell only (n = 4)
+    files = variants.tables(runs)
+    assert set(files) == {"comparisons.csv", "coordination.csv", "rtd_vs_own_rule.csv"}
+    cells = files["coordination.csv"]
+    assert cells["n_segments"].tolist() == [4, 5]
+    assert cells["ends better"].tolist() == ["yes", "no"]
