@@ -411,7 +411,8 @@ def deadlock_rate(runs: pd.DataFrame) -> Figure:
     no run deadlocked, and the title says so.
     """
     panels = [("deadlock_rate", "mean", "share of episodes deadlocked")]
-    title = "Learning deadlocks against the number of segments (95% CI)"
+    # Two lines: the panels are narrow, and one line ran into a legend beside them.
+    title = "Learning deadlocks against the number of segments\n(95% CI)"
     if runs["deadlocked"].any():
         panels.append(("deadlocked", "share", "share of runs deadlocked"))
     else:

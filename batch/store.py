@@ -42,6 +42,27 @@ RUN_FILE = re.compile(r"run-(\d{6,})\.parquet")
 RUN_TEMPORARY = re.compile(r"\.run-\d{6,}\.parquet\..+\.tmp")
 
 
+def _read_by_schema(paths: list[Path]) -> list[pd.DataFrame]:
+    """The runs' rows, one frame per schema: one ``pyarrow.dataset`` read per group of files.
+
+    One ``pd.read_parquet`` per run took 186 s for the 31,200 runs of the task variants. Runs
+    differ in schema (a parameter that is None in one run is a null column there, an integer
+    in another), and one dataset over all of them refuses the cast or, with a unified schema,
+    makes the column float instead of the objects ``pd.concat`` makes: so each group of files
+    of one schema is read at once, and the groups are concatenated as the files were.
+    """
+    import pyarrow.dataset as ds
+
+    groups: dict[pa.Schema, list[str]] = {}
+    for path in paths:
+        schema = pq.read_schema(path)
+        groups.setdefault(schema, []).append(str(path))
+    return [
+        ds.dataset(files, schema=schema, format="parquet").to_table().to_pandas()
+        for schema, files in groups.items()
+    ]
+
+
 class OutputError(OSError):
     """A sweep's output could not be written; the message names the file and the reason."""
 
@@ -375,16 +396,23 @@ class SweepFolder:
         Raises:
             ValueError: Naming a stored run file that cannot be read.
         """
-        frames = []
-        for run in sorted(self.done()):
-            try:
-                frames.append(pd.read_parquet(self.run_path(run)))
-            except (OSError, ValueError) as error:
-                raise ValueError(
-                    f"{self.run_path(run)}: cannot read this stored run ({error}); delete it "
-                    "and resume to run it again"
-                ) from None
+        paths = [self.run_path(run) for run in sorted(self.done())]
+        try:
+            frames = _read_by_schema(paths)
+        except (OSError, ValueError, pa.ArrowException):
+            frames = None  # a file that cannot be read: the slow path below names it
+        if frames is None:
+            frames = []
+            for path in paths:
+                try:
+                    frames.append(pd.read_parquet(path))
+                except (OSError, ValueError) as error:
+                    raise ValueError(
+                        f"{path}: cannot read this stored run ({error}); delete it and resume "
+                        "to run it again"
+                    ) from None
         frame = pd.concat(frames, ignore_index=True)
+        # (run, Episode) is unique, so the order does not depend on how the files were read.
         return frame.sort_values(["run", "Episode"], kind="stable").reset_index(drop=True)
 
     def finish(

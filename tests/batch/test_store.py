@@ -203,3 +203,30 @@ def test_a_stray_file_named_like_a_run_does_not_break_resume(tmp_path, capsys):
     code, _, err = sweep(out, capsys, "--resume")
     assert code == 0, err
     assert len(pd.read_parquet(out / "results.parquet")) == 2 * 2
+
+
+def test_runs_of_different_schemas_read_at_once_as_one_by_one(tmp_path):
+    from mesa_rtd_batch.store import _read_by_schema
+
+    # A parameter None in one run is a null column there, an integer in another: the groups
+    # must come back with the dtypes and values pd.concat of each file gives.
+    frames = [
+        pd.DataFrame({"run": [0, 0], "Episode": [1, 2], "max_influence_distance": [None, None]}),
+        pd.DataFrame({"run": [1, 1], "Episode": [1, 2], "max_influence_distance": [1, 1]}),
+        pd.DataFrame({"run": [2, 2], "Episode": [1, 2], "max_influence_distance": [None, None]}),
+    ]
+    paths = []
+    for run, frame in enumerate(frames):
+        paths.append(tmp_path / f"run-{run:06d}.parquet")
+        frame.to_parquet(paths[-1], index=False)
+    one_by_one = pd.concat([pd.read_parquet(p) for p in paths], ignore_index=True)
+    groups = _read_by_schema(paths)
+    assert len(groups) == 2
+    at_once = pd.concat(groups, ignore_index=True)
+    order = ["run", "Episode"]
+    pd.testing.assert_frame_equal(
+        at_once.sort_values(order).reset_index(drop=True),
+        one_by_one.sort_values(order).reset_index(drop=True),
+        check_exact=True,
+    )
+    assert at_once["max_influence_distance"].dtype == object
