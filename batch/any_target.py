@@ -447,7 +447,7 @@ def figure(frame: pd.DataFrame) -> Figure:
     for ax, data, x in ((left, over_time, "episodes_trained"), (right, over_size, "n_segments")):
         for algorithm, part in data.groupby("algorithm", sort=False):
             # The one palette: a learner has the colour it has in every other figure.
-            style = palette.style(str(algorithm))
+            style = palette.style(str(algorithm), list(map(str, data["algorithm"].unique())))
             ax.plot(part[x], part["success"], markersize=3, label=algorithm, **style)
             ax.fill_between(
                 part[x], part["low"], part["high"], alpha=0.15, color=style["color"], linewidth=0

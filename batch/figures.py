@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from matplotlib import rc_context
 from matplotlib.figure import Figure
 from scipy import stats
 
@@ -102,8 +103,12 @@ def _style(learner: str, marker: bool = True) -> dict:
 
 def _save(figure: Figure, out: Path, name: str) -> list[Path]:
     paths = [out / f"{name}.png", out / f"{name}.svg"]
-    for path in paths:
-        figure.savefig(path, dpi=120, bbox_inches="tight")
+    # The same figure, the same bytes: a fixed salt for the SVG's element ids and no date in its
+    # metadata, so that regenerating a study changes only the figures whose data changed.
+    with rc_context({"svg.hashsalt": "mesa-rtd"}):
+        for path in paths:
+            metadata = {"Date": None} if path.suffix == ".svg" else None
+            figure.savefig(path, dpi=120, bbox_inches="tight", metadata=metadata)
     return paths
 
 

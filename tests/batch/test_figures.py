@@ -70,3 +70,13 @@ def test_a_sweep_of_several_tasks_gets_a_row_of_panels_per_task(easy_episodes):
     assert {text.get_text() for text in legend.get_texts()} == set(labelled["variant"])
     titles = [ax.get_title() for ax in drawn["fig8_rtd_error"].axes if ax.get_visible()]
     assert any(title.startswith("reward=sparse,\n4 segments") for title in titles)
+
+
+def test_the_same_figure_is_saved_as_the_same_bytes(easy_episodes, tmp_path):
+    frame = easy_episodes()
+    runs = analysis.per_run(frame)
+    first, second = tmp_path / "first", tmp_path / "second"
+    for out in (first, second):
+        figures.write_figures(frame, runs, out)
+    for path in sorted(first.iterdir()):
+        assert path.read_bytes() == (second / path.name).read_bytes(), path.name
