@@ -208,6 +208,8 @@ def _helper_body(helper: Callable[..., Any]) -> tuple[list[str], list[ast.stmt]]
     body = list(definition.body)
     if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
         body = body[1:]
+    if not body:
+        raise ValueError(f"splice: {definition.name} has no statements to splice")
     returns = [node for node in ast.walk(definition) if isinstance(node, ast.Return)]
     if len(returns) > 1 or (returns and body[-1] is not returns[0]):
         raise ValueError(f"splice: {definition.name} must return once, as its last statement")
@@ -219,6 +221,7 @@ class _Splicer(ast.NodeTransformer):
 
     def __init__(self, bodies: dict[str, tuple[list[str], list[ast.stmt]]]) -> None:
         self.bodies = bodies
+        self.within: list[str] = []  # the helpers being spliced, outermost first
 
     def generic_visit(self, node: ast.AST) -> ast.AST:
         for name in ("body", "orelse"):
@@ -240,13 +243,18 @@ class _Splicer(ast.NodeTransformer):
             raise ValueError(
                 f"splice: {name} must be called with the variables {', '.join(parameters)}"
             )
+        if name in self.within:
+            raise ValueError(f"splice: {name} calls itself, through {' → '.join(self.within)}")
         body = copy.deepcopy(body)
-        if isinstance(body[-1], ast.Return):
-            value = body.pop().value
-            if isinstance(statement, ast.Assign) and value is not None:
-                body.append(ast.Assign(statement.targets, value, lineno=statement.lineno))
+        value = body.pop().value if isinstance(body[-1], ast.Return) else None
+        if isinstance(statement, ast.Assign):
+            if value is None:
+                raise ValueError(f"splice: {name} returns nothing; call it as a statement")
+            body.append(ast.Assign(statement.targets, value, lineno=statement.lineno))
         spliced = ast.Module(body, [])
+        self.within.append(name)
         self.visit(spliced)  # helpers within the helper
+        self.within.pop()
         return spliced.body
 
 

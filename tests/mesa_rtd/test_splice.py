@@ -43,6 +43,23 @@ def _calls_early(values, i):
     return x
 
 
+def _nothing(values, out):
+    out[0] = values[0]
+
+
+def _assigns_nothing(values, out):
+    x = _nothing(values, out)
+    return x
+
+
+def _again(values, i):
+    _again(values, i)
+
+
+def _calls_again(values, i):
+    _again(values, i)
+
+
 def test_the_spliced_function_computes_what_its_pieces_do():
     spliced = splice(_loop, (_accumulate, _scaled))
     values = np.arange(5.0)
@@ -84,3 +101,13 @@ def test_a_helper_reading_a_global_the_caller_holds_otherwise_is_refused(tmp_pat
 
     with pytest.raises(ValueError, match="_scaled reads the global SCALE"):
         splice(other_module.caller, (_accumulate, _scaled))
+
+
+def test_a_helper_that_returns_nothing_is_refused_where_its_value_is_taken():
+    with pytest.raises(ValueError, match="_nothing returns nothing; call it as a statement"):
+        splice(_assigns_nothing, (_nothing,))
+
+
+def test_a_helper_that_calls_itself_is_refused():
+    with pytest.raises(ValueError, match="_again calls itself"):
+        splice(_calls_again, (_again,))
