@@ -179,7 +179,8 @@ def _run(
 
     Plain Python: :func:`_kernel` compiles it, generally or for one :class:`Plan`, with its
     pieces spliced in where it calls them (``_episode``, which calls ``_feed_back`` and the
-    joint learner's ``_joint_act`` and ``_joint_learn``; :func:`mesa_rtd.compiled.splice`).
+    joint learner's ``_joint_act`` and ``_joint_learn``, and ``_finish_episode``;
+    :func:`mesa_rtd.compiled.splice`).
     ``p`` holds the run's numbers (:class:`Params`), the other arguments its tables
     (:class:`Tables`, unpacked): numba increfs and decrefs an array taken out of a record at
     every use, while an array argument is borrowed, which made a step half as fast again.
@@ -232,8 +233,9 @@ def _run(
             chosen, trail_x, trail_y, temps, stored, targets, without, target_c, target_r,
             epsilon, alpha,
         )  # fmt: skip
+        row = episode - 1
         ints, floats = _finish_episode(
-            p, episode - 1, ints, floats, outcome, trail_x, trail_y, ef, di, acc, traces, pair
+            p, row, ints, floats, outcome, trail_x, trail_y, ef, di, acc, traces, pair
         )
         # MultiJointRobot._decay_schedules: ε, then α (mesa_rtd_models.mjr.episodes.decayed).
         if scheduled and learns:
@@ -612,7 +614,7 @@ def _kernel(plan: Plan | None, step_size: Any = kernels.alpha_rate) -> Any:
             replace["_receive"] = njit(inline="always")(rebound(_message_py, own))
         run = _SPLICED.get("_run")
         if run is None:
-            pieces = (_episode, _feed_back, _joint_act, _joint_learn)
+            pieces = (_episode, _finish_episode, _feed_back, _joint_act, _joint_learn)
             pieces += (_dense_next, _hold_value, _deliver, _dense_learn)
             run = _SPLICED["_run"] = splice(_run, pieces)
         copy = rebound(run, {**run.__globals__, **replace}, "_run" + suffix)

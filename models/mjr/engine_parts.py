@@ -307,9 +307,9 @@ def _deliver(p, q, di, acc, i, carried, next_value, weight, rate, parameters):
     The message carries the reward ``carried`` and the value ``next_value``, with ``weight``
     (its influence decay) and step rate ``rate``; ``parameters`` are the step size's own.
     """
-    _hold_value(q, di, acc, i)
     si = di[i, _PAIR_S]
     traced = di[i, _ANY] != 0
+    _hold_value(q, di, acc, i)  # after the loads above, which it repeats (no store between)
     best = 0.0  # max Q(s_t, ·), for Peng's trace error
     if p.peng and traced:
         best = q[i, si, 0]
@@ -569,7 +569,8 @@ def _distributed_learn(q, stored, targets, di, acc, j):
 def _finish_episode(p, row, ints, floats, outcome, trail_x, trail_y, ef, di, acc, traces, pair):
     """``MultiJointRobot._finish_episode``: the episode's row, then ``activation.end_episode``.
 
-    ``outcome`` is what ``_episode`` returns. Returns the rows, grown if they were full.
+    ``outcome`` is what ``_episode`` returns. Returns the rows, grown if they were full. The
+    engine's loop holds it spliced (:func:`mesa_rtd.compiled.splice`).
     """
     (
         steps, reached, guard_steps, error_sum, final_distance, path_length, root_rotation,
@@ -577,7 +578,8 @@ def _finish_episode(p, row, ints, floats, outcome, trail_x, trail_y, ef, di, acc
     ) = outcome  # fmt: skip
     count = min(n_pushed, p.window)
     deadlock = not reached and is_deadlock(trail_x, trail_y, n_pushed - count, count, p.cell_size)
-    ints, floats = _grow(ints, floats, row)
+    if row >= ints.shape[0]:
+        ints, floats = _grow(ints, floats, row)
     ints[row, _I_STEPS] = steps
     ints[row, _I_SUCCESS] = reached
     ints[row, _I_DEADLOCK] = deadlock
