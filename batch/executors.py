@@ -89,12 +89,72 @@ class LocalProcesses:
         if processes <= 1:
             yield from map(function, items)
             return
-        # spawn, as mesa.batch_run does: workers start clean whatever the parent imported.
-        context = multiprocessing.get_context("spawn")
-        with _ignoring_interrupts():
-            pool = context.Pool(processes, initializer=_leave_signals_to_the_parent)
-        with pool:
-            yield from pool.imap_unordered(function, items)
+        # A process pool that watches its workers: one that dies breaks the pool at once,
+        # where multiprocessing.Pool could hang in terminate (CPython gh-96995). Spawned, as
+        # mesa.batch_run does: workers start clean whatever the parent imported.
+        pool = _start_pool(processes)
+        todo = iter(items)
+        running: set[concurrent.futures.Future] = set()
+        finished = False
+        try:
+            # the pool starts a worker at each of its first submits: under the ignored Ctrl-C
+            with _ignoring_interrupts():
+                _submit(pool, function, todo, running, 2 * processes)
+            while running:
+                done, running = concurrent.futures.wait(
+                    running, return_when=concurrent.futures.FIRST_COMPLETED
+                )
+                for future in done:
+                    yield future.result()
+                _submit(pool, function, todo, running, 2 * processes)
+            finished = True
+        finally:
+            _stop(pool, finished)
+
+
+def _start_pool(processes: int) -> concurrent.futures.Executor:
+    """A pool of ``processes`` spawned workers that leave signals to this process."""
+    return concurrent.futures.ProcessPoolExecutor(
+        processes,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_leave_signals_to_the_parent,
+    )
+
+
+def _submit(
+    pool: concurrent.futures.Executor,
+    function: Callable[[Any], Any],
+    todo: Iterator[Any],
+    running: set[concurrent.futures.Future],
+    window: int,
+) -> None:
+    """Submit items until ``window`` are running: the rest wait here, not pickled in a queue."""
+    while len(running) < window:
+        item = next(todo, _END)
+        if item is _END:
+            return
+        running.add(pool.submit(function, item))
+
+
+_END = object()
+
+
+def _stop(pool: concurrent.futures.Executor, finished: bool) -> None:
+    """Shut the pool down; if the work did not finish (an error, Ctrl-C), end its workers now.
+
+    A failed run or an interrupt must not wait for the runs still going: their workers are
+    terminated (``terminate_workers`` does this from Python 3.14 on).
+    """
+    if finished:
+        pool.shutdown(wait=True)
+        return
+    workers = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for worker in workers:
+        if worker.is_alive():
+            worker.terminate()
+    for worker in workers:
+        worker.join()
 
 
 @contextlib.contextmanager
@@ -120,11 +180,11 @@ def _leave_signals_to_the_parent() -> None:
     """In a pool worker: leave Ctrl-C and a SIGTERM sent to the whole job to the parent.
 
     A terminal's Ctrl-C (and ``kill -TERM -PGID``) reaches every process of the job. The
-    parent alone stops the sweep, by terminating the pool. A worker that raised
-    KeyboardInterrupt too would print its own traceback and a broken pipe; one that died of
-    the job's SIGTERM could hold the pool's task-queue lock, on which ``Pool.terminate`` then
-    waits forever. So the worker leaves the job's process group (the pool's own SIGTERM still
-    ends it, with the default action, whatever it is doing) and ignores Ctrl-C.
+    parent alone stops the sweep, by terminating the pool's workers. A worker that raised
+    KeyboardInterrupt too would print its own traceback and a broken pipe, and one that died of
+    the job's SIGTERM would break the pool before the parent had stored what finished. So the
+    worker leaves the job's process group (the parent's own SIGTERM still ends it, with the
+    default action, whatever it is doing) and ignores Ctrl-C.
     """
     os.setpgid(0, 0)
     signal.signal(signal.SIGINT, signal.SIG_IGN)

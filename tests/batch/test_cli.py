@@ -1,5 +1,6 @@
 """The mesa-rtd command: exit codes, one-line errors, files written, nothing clobbered."""
 
+import concurrent.futures
 import json
 import subprocess
 import sys
@@ -263,25 +264,18 @@ def test_processes_are_capped_at_the_runs_to_do(tmp_path, capsys, monkeypatch):
 
     started = []
 
-    class SerialPool:
+    class SerialPool(concurrent.futures.Executor):
         """Records the pool size the executor asks for; runs the work here."""
 
-        def __init__(self, processes, **options):
+        def __init__(self, processes):
             started.append(processes)
 
-        def __enter__(self):
-            return self
+        def submit(self, function, *args):
+            future = concurrent.futures.Future()
+            future.set_result(function(*args))
+            return future
 
-        def __exit__(self, *exc):
-            return False
-
-        def imap_unordered(self, function, items):
-            return map(function, items)
-
-    class Context:
-        Pool = SerialPool
-
-    monkeypatch.setattr(executors.multiprocessing, "get_context", lambda method: Context)
+    monkeypatch.setattr(executors, "_start_pool", SerialPool)
     argv = ["sweep", *ONE, "--seeds", "2", "--processes", "24", "--quiet"]
     code, stdout, err = run([*argv, "--out", str(tmp_path / "o")], capsys)
     assert code == 0, err

@@ -1,0 +1,73 @@
+"""Local worker processes: a failed or dead worker ends the map at once; no worker outlives it."""
+
+import multiprocessing
+import os
+import threading
+from concurrent.futures.process import BrokenProcessPool
+
+import pytest
+
+from mesa_rtd_batch.executors import LocalProcesses
+
+#: A run that lasts until the test lets it go (``exec`` pickles by name, so spawned workers
+#: can run it without importing this module).
+WAIT_FOR = "import os, time\nwhile not os.path.exists({path!r}): time.sleep(0.02)"
+#: Seconds after which a test lets its waiting runs go anyway, so that a pool that waits for
+#: them fails the test instead of hanging it; far longer than the pool takes to stop them.
+SAFETY = 300
+
+
+def _release_later(flag, fired):
+    def release():
+        fired.set()
+        flag.touch()
+
+    timer = threading.Timer(SAFETY, release)
+    timer.daemon = True
+    timer.start()
+    return timer
+
+
+def test_results_are_every_items_once_in_any_order():
+    assert sorted(LocalProcesses(2).map_unordered(abs, range(-9, 0))) == list(range(1, 10))
+
+
+def test_a_failed_run_stops_the_runs_still_going(tmp_path):
+    flag, fired = tmp_path / "go", threading.Event()
+    timer = _release_later(flag, fired)
+    items = [WAIT_FOR.format(path=str(flag)), "1 / 0"]
+    try:
+        with pytest.raises(ZeroDivisionError):
+            list(LocalProcesses(2).map_unordered(exec, items))
+        assert not fired.is_set(), "the pool waited for the running run to finish"
+        assert multiprocessing.active_children() == []
+    finally:
+        timer.cancel()
+        flag.touch()
+
+
+def test_a_worker_that_dies_breaks_the_map_instead_of_hanging(tmp_path):
+    flag, fired = tmp_path / "go", threading.Event()
+    timer = _release_later(flag, fired)
+    items = [WAIT_FOR.format(path=str(flag)), "import os\nos._exit(3)"]
+    try:
+        with pytest.raises(BrokenProcessPool):
+            list(LocalProcesses(2).map_unordered(exec, items))
+        assert not fired.is_set()
+        assert multiprocessing.active_children() == []
+    finally:
+        timer.cancel()
+        flag.touch()
+
+
+def test_closing_the_results_early_ends_the_workers(tmp_path):
+    flag = tmp_path / "go"
+    items = ["0", *[WAIT_FOR.format(path=str(flag))] * 3]
+    results = LocalProcesses(2).map_unordered(exec, items)
+    try:
+        assert next(results) is None  # the first run finished; the others wait on the flag
+        results.close()
+        assert multiprocessing.active_children() == []
+        assert os.path.exists(flag) is False  # nothing let them go: they were ended
+    finally:
+        flag.touch()
