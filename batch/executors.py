@@ -1,6 +1,7 @@
 """Where a sweep's runs execute: local processes, a Dask cluster, or Ray.
 
-Holds :class:`LocalProcesses`, :class:`DaskCluster`, :class:`RayPool` and :func:`make_executor`.
+Holds :class:`LocalProcesses` (and its :class:`WorkerLostError`), :class:`DaskCluster`,
+:class:`RayPool` and :func:`make_executor`.
 An executor only maps a function over run specifications and yields results as they finish, in
 any order; storing them, resuming and sorting stay with :func:`mesa_rtd_batch.runner.run_sweep`, so
 the results are the same whatever executes them. No scheduler is built here: Dask and Ray do that.
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import concurrent.futures.process
 import contextlib
 import copy
 import multiprocessing
@@ -100,6 +102,11 @@ class LocalProcesses:
             # the pool starts a worker at each of its first submits: under the ignored Ctrl-C
             with _ignoring_interrupts():
                 _submit(pool, function, todo, running, 2 * processes)
+                # CPython 3.12's submit wakes the pool's manager before it spawns a worker, so
+                # the manager may not watch the last one spawned: if that one died, nothing
+                # would notice until another run finished. One more submit wakes it once every
+                # worker exists.
+                pool.submit(int)
             while running:
                 done, running = concurrent.futures.wait(
                     running, return_when=concurrent.futures.FIRST_COMPLETED
@@ -108,8 +115,16 @@ class LocalProcesses:
                     yield future.result()
                 _submit(pool, function, todo, running, 2 * processes)
             finished = True
+        except concurrent.futures.process.BrokenProcessPool as error:
+            raise WorkerLostError(
+                "a worker process ended abruptly (killed by a signal, or out of memory)"
+            ) from error
         finally:
             _stop(pool, finished)
+
+
+class WorkerLostError(OSError):
+    """A local worker process died mid-run; the runs it had not returned are lost."""
 
 
 def _start_pool(processes: int) -> concurrent.futures.Executor:
@@ -188,6 +203,12 @@ def _leave_signals_to_the_parent() -> None:
     """
     os.setpgid(0, 0)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # mesa.batch_run makes a tqdm bar, shown or not, and tqdm's first bar a cross-process lock:
+    # a named semaphore that a worker killed (by the OOM killer, say) leaves to the resource
+    # tracker, which then warns at exit. A worker shows no bar of its own: a thread lock does.
+    from tqdm.std import tqdm
+
+    tqdm.set_lock(threading.RLock())
 
 
 class DaskCluster:

@@ -26,7 +26,7 @@ from tqdm.std import TqdmExperimentalWarning
 from tqdm.std import tqdm as console_tqdm
 
 from mesa_rtd.validation import check_choice, check_int
-from mesa_rtd_batch.executors import Executor, LocalProcesses
+from mesa_rtd_batch.executors import Executor, LocalProcesses, WorkerLostError
 from mesa_rtd_batch.protocol import DEFAULT_MODEL, load_model
 from mesa_rtd_batch.store import OutputError, SweepFolder
 from mesa_rtd_batch.sweep import RunSpec, Sweep, load_plugins
@@ -256,14 +256,15 @@ def run_sweep(
                 ran_on=f"{engine} engine, {executor!r}",
                 csv=csv,
             )
-        except OutputError as error:
+        except (OutputError, WorkerLostError) as error:
             _stop(results)
             stored = len(folder.done()) if folder.runs_dir.is_dir() else 0
             folder.abandon()  # nothing stored: leave no sweep.json of a sweep that never ran
             if stored:
-                raise OutputError(
+                then = " once it can be written" if isinstance(error, OutputError) else ""
+                raise type(error)(
                     f"{error}; {stored} of {sweep.n_runs} runs are stored in {out}: finish them "
-                    "with --resume once it can be written"
+                    f"with --resume{then}"
                 ) from error
             raise
         except KeyboardInterrupt as error:

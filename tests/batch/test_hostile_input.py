@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -232,6 +233,55 @@ def test_an_interrupted_sweep_says_one_line_and_resumes(tmp_path, sent, code, re
     pd.testing.assert_frame_equal(
         pd.read_parquet(out / "results.parquet"),
         pd.read_parquet(fresh / "results.parquet"),
+        check_exact=True,
+    )
+
+
+def _pool_workers(pid):
+    """The pool's worker processes among ``pid``'s children (not its resource tracker)."""
+    children = (Path("/proc") / str(pid) / "task" / str(pid) / "children").read_text().split()
+    return [int(c) for c in children if b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes()]
+
+
+#: Enough runs that the sweep is still going when the test kills a worker after the first.
+LONG = ["--algorithms", "rtd-q", "--segments", "3", "4", "--seeds", "20", "--episodes", "30"]
+LONG += ["--quiet"]
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="reads children from /proc")
+def test_a_killed_worker_fails_the_sweep_in_one_line_and_it_resumes(tmp_path, reference_sweep):
+    out = tmp_path / "broken"
+    process = subprocess.Popen(
+        cli("sweep", *LONG, "--processes", "2", "--out", str(out)),
+        cwd=REPO_ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 180
+        while not list(out.glob("runs/run-*.parquet")):
+            assert process.poll() is None, process.communicate()[1].decode()
+            assert time.monotonic() < deadline, "no run was stored in time"
+            time.sleep(0.02)
+        os.kill(_pool_workers(process.pid)[0], signal.SIGKILL)  # as the kernel's OOM killer
+        _, err = process.communicate(timeout=120)  # multiprocessing.Pool waited here forever
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+    err = err.decode()
+    stored = len(list(out.glob("runs/run-*.parquet")))
+    assert process.returncode == 2, err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert "a worker process ended abruptly" in err
+    assert f"{stored} of 40 runs are stored in {out}: finish them with --resume" in err
+    resumed = subprocess.run(cli("sweep", "--resume", "--out", str(out), "--quiet"),
+                             cwd=REPO_ROOT, capture_output=True, text=True)  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(out / "results.parquet"),
+        pd.read_parquet(reference_sweep(*LONG) / "results.parquet"),
         check_exact=True,
     )
 

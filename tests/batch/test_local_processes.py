@@ -3,11 +3,10 @@
 import multiprocessing
 import os
 import threading
-from concurrent.futures.process import BrokenProcessPool
 
 import pytest
 
-from mesa_rtd_batch.executors import LocalProcesses
+from mesa_rtd_batch.executors import LocalProcesses, WorkerLostError
 
 #: A run that lasts until the test lets it go (``exec`` pickles by name, so spawned workers
 #: can run it without importing this module).
@@ -51,7 +50,7 @@ def test_a_worker_that_dies_breaks_the_map_instead_of_hanging(tmp_path):
     timer = _release_later(flag, fired)
     items = [WAIT_FOR.format(path=str(flag)), "import os\nos._exit(3)"]
     try:
-        with pytest.raises(BrokenProcessPool):
+        with pytest.raises(WorkerLostError, match="a worker process ended abruptly"):
             list(LocalProcesses(2).map_unordered(exec, items))
         assert not fired.is_set()
         assert multiprocessing.active_children() == []
