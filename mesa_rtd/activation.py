@@ -245,15 +245,21 @@ class InfluenceActivation:
         """Learning agents terminal→root."""
         return self._feedback_order
 
-    def schedule(self) -> Schedule:
+    def schedule(self, compiled: tuple[type, ...] = ()) -> Schedule:
         """The feedback of a step as arrays (:class:`Schedule`), for a compiled engine.
 
+        Args:
+            compiled: Agent classes whose receive hooks the caller compiles itself. Such an
+                agent hears each message through :meth:`CollectiveAgent.receive` in the order
+                the schedule lists them, as one with the default hooks hears its inbox.
+
         Raises:
-            ValueError: If an agent overrides a receive hook (its messages go through Python).
+            ValueError: If another agent overrides a receive hook (its messages go through
+                Python).
         """
         index = {agent: i for i, agent in enumerate(self.agents)}
         for agent, inbox in self._inboxes.items():
-            if inbox is None:
+            if inbox is None and type(agent) not in compiled:
                 raise ValueError(
                     f"{agent!r} overrides a receive hook: its messages have no schedule"
                 )

@@ -1,9 +1,9 @@
 """The arm's segments: Mesa agents on a continuous space that learn with RTD.
 
-Holds :class:`Segment`. Segment 0 is the root R (fixed in place; it rotates every following
-segment), the last is the terminal T (it learns nothing and only measures the tip); the model
-does the geometry and the segment only asks for it, through the few members :class:`ArmModel`
-lists (this module does not import the model).
+Holds :class:`Segment` and :class:`DifferenceRewardSegment`. Segment 0 is the root R (fixed in
+place; it rotates every following segment), the last is the terminal T (it learns nothing and
+only measures the tip); the model does the geometry and the segment only asks for it, through
+the few members :class:`ArmModel` lists (this module does not import the model).
 """
 
 from __future__ import annotations
@@ -98,3 +98,27 @@ class Segment(CollectiveAgent, ContinuousSpaceAgent):
 
     def __repr__(self) -> str:
         return f"Segment({self.index})"
+
+
+class DifferenceRewardSegment(Segment):
+    """A segment credited with the difference it made: each message's reward r becomes r − r_−i.
+
+    Every message the segment hears, the environment's and those of the segments downstream,
+    carries r − r_−i instead of r, r_−i being
+    :meth:`~mesa_rtd_models.mjr.model.MultiJointRobot.reward_without` for this segment: the
+    step's reward had it not rotated (Wolpert & Tumer's difference rewards, applied to every
+    message of an RTD rule rather than to an independent learner's one; notebook 02 writes it
+    with this hook). The rule's wiring, influence traces and update stay as they are.
+
+    ``--engine compiled`` runs this class as it is (``segment_class=DifferenceRewardSegment``,
+    rows equal to the Mesa model's); a subclass of it, like any other ``segment_class``, runs
+    on the Mesa model only.
+    """
+
+    def receive(self, feedback: Feedback, distance: int = 1) -> float:  # noqa: D102
+        credited = feedback.reward - self.model.reward_without(self.index)
+        return super().receive(feedback.with_reward(credited), distance)
+
+    def receive_all(self, messages: list[tuple[Feedback, float]]) -> float:  # noqa: D102
+        without = self.model.reward_without(self.index)
+        return super().receive_all([(f.with_reward(f.reward - without), w) for f, w in messages])

@@ -120,6 +120,7 @@ from mesa_rtd_models.mjr.engine_parts import (
     _joint_key_at,
     _joint_learn,
     _message_py,
+    _reward_without,
     _state_at,
     cell_of,
     compensated_mean,
@@ -191,7 +192,7 @@ def _run(
     action); the joint learner's rows.
     """
     joint = _PLAN.joint if _FIXED else p.joint
-    extended = _PLAN.extended if _FIXED else p.update != _PLAIN or p.difference
+    extended = _PLAN.extended if _FIXED else p.update != _PLAIN or p.difference or p.credit
     # Schedules take the general kernel (_plan): in a specialised one ε and α stay p's.
     scheduled = not _FIXED and (p.epsilon_decay != 1.0 or p.alpha_decay != 1.0)
     learns = _PLAN.learns if _FIXED else p.learns
@@ -543,9 +544,14 @@ def _feed_back(
             weight = 1.0
             rate = alpha
             if extended:  # the cooperative rules' part: what j hears, its rate
+                if p.credit:  # DifferenceRewardSegment.receive
+                    carried = share - _reward_without(
+                        p, j, headings, turns, without, previous_distance, center_x, center_y,
+                        target_c, target_r, cos_t, sin_t, reward_params,
+                    )  # fmt: skip
                 _hold_value(q, di, acc, i)
                 carried, rate = _cooperative_feedback(
-                    rng, p, j, reached, share, next_value, acc, headings, turns, without, temps,
+                    rng, p, j, reached, carried, next_value, acc, headings, turns, without, temps,
                     targets, after, previous_distance, center_x, center_y, target_c, target_r,
                     cos_t, sin_t, reward_params, di[j, _PAIR_S], di[j, _PAIR_A], alpha,
                 )  # fmt: skip
@@ -575,6 +581,11 @@ def _feed_back(
                             next_value = q[sender, s, b]
             i = receivers[e]
             carried = sent
+            if extended and p.credit:
+                carried = sent - _reward_without(
+                    p, i, headings, turns, without, previous_distance, center_x, center_y,
+                    target_c, target_r, cos_t, sin_t, reward_params,
+                )  # fmt: skip
             weight = edge_weights[e]
             rate = alpha
             _deliver(p, q, di, acc, i, carried, next_value, weight, rate, parameters)
@@ -632,7 +643,7 @@ def _plan(p: Params) -> Plan | None:
     """
     scheduled = p.epsilon_decay != 1.0 or p.alpha_decay != 1.0
     # A rule's own step size (hysteretic-q's, a user's) takes the general kernel as well.
-    extended = p.update != _PLAIN or p.difference or not p.plain_step
+    extended = p.update != _PLAIN or p.difference or p.credit or not p.plain_step
     if (
         p.encoder == physics.LINK_ORIENTATION
         and p.action_noise == 0.0

@@ -188,6 +188,26 @@ def _state_at(p, headings, index, cos_t, sin_t, target_x, target_y, predecessor_
 
 
 @_cached()
+def _reward_without(
+    p, j, headings, turns, without, previous_distance, center_x, center_y, target_c, target_r,
+    cos_t, sin_t, reward_params,
+):  # fmt: skip
+    """r_−j: the step's reward on the pose without segment j's turn.
+
+    ``MultiJointRobot.reward_without(j)``, by :func:`mesa_rtd_models.mjr.physics.step_reward`;
+    ``without`` is work space for the pose.
+    """
+    for k in range(without.shape[0]):
+        without[k] = headings[k]
+    rotate(without, j, -turns[j], p.turn)
+    x, y = tip_position(without, p.base_x, p.base_y, p.segment_length, cos_t, sin_t)
+    column, row = cell_of(x, y, p.cell_size)
+    distance = point_distance(x, y, center_x, center_y)
+    reached_without = column == target_c and row == target_r
+    return step_reward(p.reward, reward_params, previous_distance, distance, reached_without)
+
+
+@_cached()
 def _cooperative_feedback(
     rng, p, j, reached, share, next_value, acc, headings, turns, without, temps, targets, after,
     previous_distance, center_x, center_y, target_c, target_r, cos_t, sin_t, reward_params, s, a,
@@ -206,16 +226,10 @@ def _cooperative_feedback(
     """
     heard = share
     if p.difference:
-        for k in range(without.shape[0]):
-            without[k] = headings[k]
-        rotate(without, j, -turns[j], p.turn)
-        x, y = tip_position(without, p.base_x, p.base_y, p.segment_length, cos_t, sin_t)
-        column, row = cell_of(x, y, p.cell_size)
-        distance = point_distance(x, y, center_x, center_y)
-        reached_without = column == target_c and row == target_r
-        heard = share - step_reward(
-            p.reward, reward_params, previous_distance, distance, reached_without
-        )
+        heard = share - _reward_without(
+            p, j, headings, turns, without, previous_distance, center_x, center_y, target_c,
+            target_r, cos_t, sin_t, reward_params,
+        )  # fmt: skip
     rate = alpha  # the learners' α now (it may decay per episode)
     if p.update == _DISTRIBUTED:
         targets[j] = heard + p.gamma * next_value
@@ -423,7 +437,8 @@ def _flags(p):
     """The general kernel's step flags, read from the run's numbers (see ``_episode``)."""
     return (
         p.joint, p.simultaneous, p.encoder == physics.LINK_ORIENTATION, p.action_noise > 0.0,
-        p.learns, p.update != _PLAIN or p.difference, p.next_decision, p.torque_budget > 0,
+        p.learns, p.update != _PLAIN or p.difference or p.credit, p.next_decision,
+        p.torque_budget > 0,
     )  # fmt: skip
 
 

@@ -20,7 +20,7 @@ import pandas as pd
 from mesa_rtd.activation import Schedule
 from mesa_rtd.compiled import tables
 from mesa_rtd.rules import Rule, rule_of
-from mesa_rtd_models.mjr.agents import Segment
+from mesa_rtd_models.mjr.agents import DifferenceRewardSegment, Segment
 from mesa_rtd_models.mjr.engine_parts import _FLOAT_COLUMNS, _INT_COLUMNS, _UPDATES
 from mesa_rtd_models.mjr.episodes import EPISODE_COLUMNS
 from mesa_rtd_models.mjr.physics import COS, SIN, TURN
@@ -71,7 +71,7 @@ Params = namedtuple(
         "step_parameters",
         "max_temperature", "temperature_decay", "moderation", "diffusion", "initial_value",
         "difference", "next_decision", "modular", "n_environment", "torque_budget",
-        "torque_penalty", "listed_targets",
+        "torque_penalty", "listed_targets", "credit",
     ],
 )  # fmt: skip
 #: The tables of a run: the initial pose, cos and sin of the headings, the reward's parameters
@@ -142,6 +142,27 @@ def _refuse(parameter: str, value: Any, reason: str) -> ValueError:
     )
 
 
+#: The segment classes whose feedback the engine compiles.
+_SEGMENT_CLASSES = (Segment, DifferenceRewardSegment)
+
+
+def _check_credit(model: MultiJointRobot, wiring: Any) -> None:
+    """Refuse, by name, what the engine does not compile of DifferenceRewardSegment's credit."""
+    name = "segment_class"
+    if wiring.joint or wiring.simultaneous or wiring.modular:
+        raise _refuse(
+            name, DifferenceRewardSegment, f"{model.algorithm}'s messages are not credited"
+        )
+    if wiring.difference_rewards:
+        raise _refuse(name, DifferenceRewardSegment, "difference-rewards credits its reward too")
+    if model.bootstrap == "next-decision":
+        raise _refuse(
+            name, DifferenceRewardSegment, "the deferred feedback of bootstrap='next-decision'"
+        )
+    if model.torque_budget is not None:
+        raise _refuse(name, DifferenceRewardSegment, "its credit under a torque_budget")
+
+
 def _check_seed(seed: Any) -> int:
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
         raise _refuse("rng", seed, "the engine needs an integer seed")
@@ -168,8 +189,12 @@ def _check_supported(params: dict[str, Any], model: MultiJointRobot) -> None:
     if type(reward) not in _REWARDS:
         names = ", ".join(cls.__name__ for cls in _REWARDS)
         raise _refuse("reward", reward, f"only {names} are compiled")
-    if model.segment_class is not Segment:
-        raise _refuse("segment_class", model.segment_class, "only Segment's feedback is compiled")
+    if model.segment_class not in _SEGMENT_CLASSES:
+        raise _refuse(
+            "segment_class",
+            model.segment_class,
+            "only the feedback of Segment and DifferenceRewardSegment is compiled",
+        )
     if model.learner_class is not None:
         raise _refuse(
             "learner_class",
@@ -202,6 +227,8 @@ def _check_supported(params: dict[str, Any], model: MultiJointRobot) -> None:
             "algorithm", model.algorithm, "difference rewards are compiled for independent "
             "learners only"
         )  # fmt: skip
+    if model.segment_class is DifferenceRewardSegment:
+        _check_credit(model, wiring)
     if model.bootstrap == "next-decision" and (declared.update != "td" or not declared.plain_step):
         raise _refuse(
             "bootstrap", model.bootstrap, f"the deferred feedback of {rule} is not compiled"
@@ -229,7 +256,7 @@ def _joint_table(rows: Any, n_acting: int, n_states: int, per_word: int) -> Join
 def _tables(model: MultiJointRobot) -> Tables:
     """The tables of a run of ``model``'s parameters."""
     if model.joint_agent is None:
-        schedule = model.activation.schedule()
+        schedule = model.activation.schedule(compiled=(DifferenceRewardSegment,))
     else:  # one learner, which hears the environment alone
         nothing = np.zeros(0, np.int64)
         schedule = Schedule(nothing, np.ones(1, np.int64), 1, nothing, nothing, nothing, None)
@@ -320,6 +347,8 @@ def _params(model: MultiJointRobot) -> Params:
         torque_budget=model.torque_budget or 0,  # 0: no budget
         torque_penalty=model.torque_penalty,
         listed_targets=model.target_cells is not None,
+        # DifferenceRewardSegment: every message a learner hears carries r − r_−i.
+        credit=model.segment_class is DifferenceRewardSegment,
     )
 
 

@@ -189,8 +189,10 @@ def test_a_name_that_is_not_utf8_is_refused_up_front(argv, flag, capsys, monkeyp
     assert not list(tmp_path.iterdir())
 
 
+# Runs of a few tenths of a second on the Mesa model (compiled ones take milliseconds): the
+# signal comes while runs are still going, not after the last.
 SMALL = ["--algorithms", "rtd-q", "jal", "--segments", "3", "4", "--seeds", "2"]
-SMALL += ["--episodes", "15", "--engine", "compiled", "--quiet"]
+SMALL += ["--episodes", "300", "--engine", "mesa", "--quiet"]
 
 
 def cli(*args):
@@ -244,8 +246,8 @@ def _pool_workers(pid):
 
 
 #: Enough runs that the sweep is still going when the test kills a worker after the first.
-LONG = ["--algorithms", "rtd-q", "--segments", "3", "4", "--seeds", "20", "--episodes", "30"]
-LONG += ["--quiet"]
+LONG = ["--algorithms", "rtd-q", "--segments", "3", "4", "--seeds", "10", "--episodes", "300"]
+LONG += ["--engine", "mesa", "--quiet"]
 
 
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="reads children from /proc")
@@ -275,7 +277,7 @@ def test_a_killed_worker_fails_the_sweep_in_one_line_and_it_resumes(tmp_path, re
     assert process.returncode == 2, err
     assert len(err.splitlines()) == 1 and "Traceback" not in err, err
     assert "a worker process ended abruptly" in err
-    assert f"{stored} of 40 runs are stored in {out}: finish them with --resume" in err
+    assert f"{stored} of 20 runs are stored in {out}: finish them with --resume" in err
     resumed = subprocess.run(cli("sweep", "--resume", "--out", str(out), "--quiet"),
                              cwd=REPO_ROOT, capture_output=True, text=True)  # fmt: skip
     assert resumed.returncode == 0, resumed.stderr
