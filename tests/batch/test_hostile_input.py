@@ -199,11 +199,10 @@ def cli(*args):
     return [sys.executable, "-m", "mesa_rtd_batch.cli", *args]
 
 
-@pytest.mark.parametrize(("sent", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_an_interrupted_sweep_says_one_line_and_resumes(tmp_path, sent, code, reference_sweep):
-    out = tmp_path / "stopped"
+def _stop_after_the_first_run(args, out, stop, timeout):
+    """Run ``mesa-rtd sweep *args`` until it stores a run, ``stop(pid)``; (exit code, stderr)."""
     process = subprocess.Popen(
-        cli("sweep", *SMALL, "--processes", "2", "--out", str(out)),
+        cli("sweep", *args, "--processes", "2", "--out", str(out)),
         cwd=REPO_ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -215,28 +214,41 @@ def test_an_interrupted_sweep_says_one_line_and_resumes(tmp_path, sent, code, re
             assert process.poll() is None, process.communicate()[1].decode()
             assert time.monotonic() < deadline, "no run was stored in time"
             time.sleep(0.02)
-        os.killpg(process.pid, sent)  # as a terminal's Ctrl-C reaches every process of the job
-        _, err = process.communicate(timeout=60)  # a pool whose worker died hung here
+        stop(process.pid)
+        _, err = process.communicate(timeout=timeout)
     finally:
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)
             process.wait()
-    err = err.decode()
-    assert process.returncode == code, err
+    return process.returncode, err.decode()
+
+
+def _resumed_equals(out, reference):
+    resumed = subprocess.run(cli("sweep", "--resume", "--out", str(out), "--quiet"),
+                             cwd=REPO_ROOT, capture_output=True, text=True)  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(out / "results.parquet"),
+        pd.read_parquet(reference / "results.parquet"),
+        check_exact=True,
+    )
+
+
+@pytest.mark.parametrize(("sent", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_an_interrupted_sweep_says_one_line_and_resumes(tmp_path, sent, code, reference_sweep):
+    out = tmp_path / "stopped"
+    # As a terminal's Ctrl-C reaches every process of the job; a pool whose worker died hung.
+    returncode, err = _stop_after_the_first_run(
+        SMALL, out, lambda pid: os.killpg(pid, sent), timeout=60
+    )
+    assert returncode == code, err
     assert len(err.splitlines()) <= 2, err
     assert "Traceback" not in err and "leaked" not in err
     stored = len(list(out.glob("runs/run-*.parquet")))
     if stored < 8:  # the signal came before the last run: resumable, says so
         assert f"interrupted; {stored} of 8 runs stored; finish with --resume --out {out}" in err
-    resumed = subprocess.run(cli("sweep", "--resume", "--out", str(out), "--quiet"),
-                             cwd=REPO_ROOT, capture_output=True, text=True)  # fmt: skip
-    assert resumed.returncode == 0, resumed.stderr
-    fresh = reference_sweep(*SMALL)  # the same sweep uninterrupted, built once for both signals
-    pd.testing.assert_frame_equal(
-        pd.read_parquet(out / "results.parquet"),
-        pd.read_parquet(fresh / "results.parquet"),
-        check_exact=True,
-    )
+    # the same sweep uninterrupted, built once for both signals
+    _resumed_equals(out, reference_sweep(*SMALL))
 
 
 def _pool_workers(pid):
@@ -253,39 +265,16 @@ LONG += ["--engine", "mesa", "--quiet"]
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="reads children from /proc")
 def test_a_killed_worker_fails_the_sweep_in_one_line_and_it_resumes(tmp_path, reference_sweep):
     out = tmp_path / "broken"
-    process = subprocess.Popen(
-        cli("sweep", *LONG, "--processes", "2", "--out", str(out)),
-        cwd=REPO_ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        start_new_session=True,
+    # killed as by the kernel's OOM killer; multiprocessing.Pool waited for it forever
+    returncode, err = _stop_after_the_first_run(
+        LONG, out, lambda pid: os.kill(_pool_workers(pid)[0], signal.SIGKILL), timeout=120
     )
-    try:
-        deadline = time.monotonic() + 180
-        while not list(out.glob("runs/run-*.parquet")):
-            assert process.poll() is None, process.communicate()[1].decode()
-            assert time.monotonic() < deadline, "no run was stored in time"
-            time.sleep(0.02)
-        os.kill(_pool_workers(process.pid)[0], signal.SIGKILL)  # as the kernel's OOM killer
-        _, err = process.communicate(timeout=120)  # multiprocessing.Pool waited here forever
-    finally:
-        if process.poll() is None:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait()
-    err = err.decode()
     stored = len(list(out.glob("runs/run-*.parquet")))
-    assert process.returncode == 2, err
+    assert returncode == 2, err
     assert len(err.splitlines()) == 1 and "Traceback" not in err, err
     assert "a worker process ended abruptly" in err
     assert f"{stored} of 20 runs are stored in {out}: finish them with --resume" in err
-    resumed = subprocess.run(cli("sweep", "--resume", "--out", str(out), "--quiet"),
-                             cwd=REPO_ROOT, capture_output=True, text=True)  # fmt: skip
-    assert resumed.returncode == 0, resumed.stderr
-    pd.testing.assert_frame_equal(
-        pd.read_parquet(out / "results.parquet"),
-        pd.read_parquet(reference_sweep(*LONG) / "results.parquet"),
-        check_exact=True,
-    )
+    _resumed_equals(out, reference_sweep(*LONG))
 
 
 @pytest.fixture(scope="module")
