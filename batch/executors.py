@@ -111,13 +111,16 @@ class LocalProcesses:
                 done, running = concurrent.futures.wait(
                     running, return_when=concurrent.futures.FIRST_COMPLETED
                 )
-                for future in done:
+                # the finished runs first: a failed one raises, and they would be lost
+                for future in sorted(done, key=lambda f: f.exception() is not None):
                     yield future.result()
                 _submit(pool, function, todo, running, 2 * processes)
             finished = True
         except concurrent.futures.process.BrokenProcessPool as error:
+            cause = f": {error.__cause__}" if error.__cause__ is not None else ""
             raise WorkerLostError(
-                "a worker process ended abruptly (killed by a signal, or out of memory)"
+                "a worker process ended abruptly (killed by a signal or out of memory, or it "
+                f"could not load its run: a function defined in __main__ cannot be sent){cause}"
             ) from error
         finally:
             _stop(pool, finished)
@@ -158,7 +161,8 @@ def _stop(pool: concurrent.futures.Executor, finished: bool) -> None:
     """Shut the pool down; if the work did not finish (an error, Ctrl-C), end its workers now.
 
     A failed run or an interrupt must not wait for the runs still going: their workers are
-    terminated (``terminate_workers`` does this from Python 3.14 on).
+    terminated. (Python 3.14's ``terminate_workers`` does this; before it, the pool's
+    processes are only in its ``_processes``.)
     """
     if finished:
         pool.shutdown(wait=True)
@@ -177,8 +181,9 @@ def _ignoring_interrupts() -> Iterator[None]:
     """Ignore Ctrl-C while worker processes are started, so that they start ignoring it.
 
     An ignored signal stays ignored across exec, and Python then installs no handler of its
-    own: a worker still importing when Ctrl-C comes does not print a traceback. (A Ctrl-C in
-    these few milliseconds is lost.) Only the main thread may change a handler.
+    own: a worker still importing when Ctrl-C comes does not print a traceback. (A Ctrl-C while
+    the workers start, some milliseconds per worker, is lost.) Only the main thread may change a
+    handler.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -209,6 +214,16 @@ def _leave_signals_to_the_parent() -> None:
     from tqdm.std import tqdm
 
     tqdm.set_lock(threading.RLock())
+    # Out of the job's process group, a worker would outlive a parent killed outright
+    # (SIGKILL), waiting for work forever: it ends when the parent does.
+    parent = multiprocessing.parent_process()
+    if parent is not None:
+        threading.Thread(target=_end_with, args=(parent,), daemon=True).start()
+
+
+def _end_with(parent: Any) -> None:
+    parent.join()  # returns once the parent process has ended
+    os._exit(1)
 
 
 class DaskCluster:

@@ -498,6 +498,11 @@ def _further_grids(
     return tuple(checked)
 
 
+#: Parameters that the model or the engine refuses in some combinations with each other: in a
+#: grid too large to build whole, every combination of their values is built all the same.
+_TOGETHER = ("segment_class", "bootstrap", "torque_budget", "torque_penalty")
+
+
 def _checked(
     algorithms: tuple[str, ...],
     n_segments: tuple[int, ...],
@@ -534,6 +539,14 @@ def _checked(
             values = [algorithm, n, *first[2:]]
             values[place] = value
             chosen.append(tuple(values))
+    together = [place for place, name in enumerate(names) if name in _TOGETHER]
+    if len(together) > 1:
+        for combination in itertools.product(*(grids[place] for place in together)):
+            for algorithm in algorithms:
+                values = [algorithm, *first[1:]]
+                for place, value in zip(together, combination, strict=True):
+                    values[place] = value
+                chosen.append(tuple(values))
     return [dict(zip(names, values, strict=True)) for values in chosen]
 
 

@@ -110,9 +110,9 @@ class DifferenceRewardSegment(Segment):
     message of an RTD rule rather than to an independent learner's one; notebook 02 writes it
     with this hook). The rule's wiring, influence traces and update stay as they are.
 
-    ``--engine compiled`` runs this class as it is (``segment_class=DifferenceRewardSegment``,
-    rows equal to the Mesa model's); a subclass of it, like any other ``segment_class``, runs
-    on the Mesa model only.
+    The compiled engine (:func:`~mesa_rtd_models.mjr.engine.run_compiled`) runs this class as it
+    is (``segment_class=DifferenceRewardSegment``, rows equal to the Mesa model's); a subclass of
+    it, like any other ``segment_class``, runs on the Mesa model only.
     """
 
     def receive(self, feedback: Feedback, distance: int = 1) -> float:  # noqa: D102

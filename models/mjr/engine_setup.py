@@ -154,13 +154,20 @@ def _check_credit(model: MultiJointRobot, wiring: Any) -> None:
             name, DifferenceRewardSegment, f"{model.algorithm}'s messages are not credited"
         )
     if wiring.difference_rewards:
-        raise _refuse(name, DifferenceRewardSegment, "difference-rewards credits its reward too")
+        raise _refuse(
+            name, DifferenceRewardSegment, "credited messages are not compiled with "
+            "difference-rewards, which credits the reward too"
+        )  # fmt: skip
     if model.bootstrap == "next-decision":
         raise _refuse(
-            name, DifferenceRewardSegment, "the deferred feedback of bootstrap='next-decision'"
-        )
+            name, DifferenceRewardSegment, "credited messages are not compiled with "
+            "bootstrap='next-decision' (its deferred feedback)"
+        )  # fmt: skip
     if model.torque_budget is not None:
-        raise _refuse(name, DifferenceRewardSegment, "its credit under a torque_budget")
+        raise _refuse(
+            name, DifferenceRewardSegment, "credited messages are not compiled with a "
+            "torque_budget"
+        )  # fmt: skip
 
 
 def _check_seed(seed: Any) -> int:

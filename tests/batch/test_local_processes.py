@@ -2,7 +2,11 @@
 
 import multiprocessing
 import os
+import subprocess
+import sys
 import threading
+import time
+from pathlib import Path
 
 import pytest
 
@@ -10,7 +14,10 @@ from mesa_rtd_batch.executors import LocalProcesses, WorkerLostError
 
 #: A run that lasts until the test lets it go (``exec`` pickles by name, so spawned workers
 #: can run it without importing this module).
-WAIT_FOR = "import os, time\nwhile not os.path.exists({path!r}): time.sleep(0.02)"
+WAIT_FOR = (
+    "import os, time\nend = time.time() + 3600\n"
+    "while not os.path.exists({path!r}) and time.time() < end: time.sleep(0.02)"
+)
 #: Seconds after which a test lets its waiting runs go anyway, so that a pool that waits for
 #: them fails the test instead of hanging it; far longer than the pool takes to stop them.
 SAFETY = 300
@@ -70,3 +77,47 @@ def test_closing_the_results_early_ends_the_workers(tmp_path):
         assert os.path.exists(flag) is False  # nothing let them go: they were ended
     finally:
         flag.touch()
+
+
+CHILD = """
+import sys
+from mesa_rtd_batch.executors import LocalProcesses
+if __name__ == "__main__":
+    list(LocalProcesses(2).map_unordered(exec, [sys.argv[1]] * 2))
+"""
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="reads children from /proc")
+def test_workers_end_when_their_parent_is_killed_outright(tmp_path):
+    flag = tmp_path / "go"
+    script = tmp_path / "parent.py"
+    script.write_text(CHILD)
+    parent = subprocess.Popen([sys.executable, str(script), WAIT_FOR.format(path=str(flag))])
+    try:
+        workers = []
+        deadline = time.monotonic() + SAFETY
+        while len(workers) < 2:  # both started their run
+            assert parent.poll() is None and time.monotonic() < deadline
+            workers = _workers(parent.pid)
+            time.sleep(0.05)
+        parent.kill()
+        parent.wait()
+        while any(Path(f"/proc/{pid}").exists() and not _zombie(pid) for pid in workers):
+            assert time.monotonic() < deadline, "a worker outlived its parent"
+            time.sleep(0.05)
+    finally:
+        flag.touch()
+        if parent.poll() is None:
+            parent.kill()
+
+
+def _workers(pid):
+    children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    return [int(c) for c in children if b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes()]
+
+
+def _zombie(pid):
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(") ")[1].startswith("Z")
+    except FileNotFoundError:
+        return True

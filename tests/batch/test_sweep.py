@@ -4,6 +4,7 @@ import pytest
 
 from mesa_rtd_batch import runner
 from mesa_rtd_batch import sweep as sweep_module
+from mesa_rtd_batch.runner import check_engine
 from mesa_rtd_batch.sweep import CHECK_BUDGET, Sweep
 from tests.helpers import SMALL_SWEEP
 
@@ -86,3 +87,28 @@ def test_a_small_grid_checks_every_combination():
     }
     with pytest.raises(ValueError, match=r"target \(3, 10\) is outside the grid.*grid_size=10"):
         Sweep.create(**grid)
+
+
+def test_parameters_refused_together_are_checked_together_in_a_large_grid():
+    from mesa_rtd_models.mjr import DifferenceRewardSegment, Segment
+
+    grid = {
+        "algorithms": ["rtd-q"],
+        "n_segments": [3],
+        "seeds": 1,
+        "episodes": 1,
+        "parameters": {
+            "segment_class": [Segment, DifferenceRewardSegment],
+            "bootstrap": ["post-step", "next-decision"],
+            "epsilon": [i / 1000 for i in range(1, 301)],
+        },
+    }
+    assert CHECK_BUDGET < 2 * 2 * 300  # not every combination is built
+    sweep = Sweep.create(**grid)  # the Mesa model runs every combination
+    checked = sweep.checked_combinations()
+    assert any(
+        c["segment_class"] is DifferenceRewardSegment and c["bootstrap"] == "next-decision"
+        for c in checked
+    )
+    with pytest.raises(ValueError, match=r"^segment_class=.*bootstrap='next-decision'"):
+        check_engine(sweep, "compiled")  # the engine does not, and says so before any run

@@ -80,7 +80,7 @@ def test_the_credit_changes_what_is_learnt():
         ({"algorithm": "jal"}, "messages are not credited"),
         ({"algorithm": "local-joint"}, "messages are not credited"),
         ({"algorithm": "rtd-modular-sarsa-lambda"}, "messages are not credited"),
-        ({"algorithm": "difference-rewards"}, "difference-rewards credits its reward too"),
+        ({"algorithm": "difference-rewards"}, "with difference-rewards"),
         ({"bootstrap": "next-decision"}, "next-decision"),
         ({"torque_budget": 1}, "torque_budget"),
     ],
