@@ -30,7 +30,7 @@ from __future__ import annotations
 import inspect
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -103,30 +103,35 @@ _MODEL_DEFAULTS = {
 }
 
 
-def _parameter(run: pd.DataFrame, name: str) -> Any:
-    """A run's value of model parameter ``name`` (its default where the sweep did not set it)."""
-    if name not in run:
+def _parameter(first: Mapping[str, Any], name: str) -> Any:
+    """A run's value of model parameter ``name`` (its default where the sweep did not set it).
+
+    Args:
+        first: The run's first row, column → value.
+        name: The parameter.
+    """
+    if name not in first:
         return _MODEL_DEFAULTS[name]
-    value = run[name].iloc[0]
+    value = first[name]
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return None
     return value.item() if isinstance(value, np.generic) else value
 
 
-def _step_bound(run: pd.DataFrame, max_episode_steps: int) -> float:
-    """The run's task's :func:`~mesa_rtd_batch.criterion.step_bound`."""
-    cell_size = _parameter(run, "cell_size")
-    grid_size = _parameter(run, "grid_size")
-    budget = _parameter(run, "torque_budget")
+def _step_bound(first: Mapping[str, Any], max_episode_steps: int) -> float:
+    """The run's task's :func:`~mesa_rtd_batch.criterion.step_bound` (``first``: its first row)."""
+    cell_size = _parameter(first, "cell_size")
+    grid_size = _parameter(first, "grid_size")
+    budget = _parameter(first, "torque_budget")
     return criterion.step_bound(
-        int(run["n_segments"].iloc[0]),
+        int(first["n_segments"]),
         None if cell_size is None else float(cell_size),
         None if cell_size is not None else int(grid_size or 20),
-        float(_parameter(run, "epsilon")),
+        float(_parameter(first, "epsilon")),
         int(max_episode_steps),
-        str(_parameter(run, "initial_pose")),
+        str(_parameter(first, "initial_pose")),
         None if budget is None else int(budget),
-        _parameter(run, "target") == "random",
+        _parameter(first, "target") == "random",
     )
 
 
@@ -156,6 +161,31 @@ def reward_split(algorithm: str, n_segments: int, max_influence_distance: int | 
     return n_segments - 1
 
 
+#: The episode reporters :func:`per_run` reads.
+_REPORTERS = (
+    "Success", "Steps", "Deadlock", "MeanRTDError", "PathLength", "StraightDistance",
+    "RootRotation", "GuardSteps",
+)  # fmt: skip
+
+
+def _mean(values: np.ndarray) -> float:
+    """``pd.Series(values).mean()``, bit for bit, without building a Series.
+
+    pandas skips NaN by summing the same array with zeros in their place and dividing by how
+    many values are not NaN (NaN if none): summing only the others could round otherwise, and a
+    run's figures must not depend on which of the two computed them.
+    """
+    if values.size == 0:
+        return math.nan
+    if values.dtype.kind == "f":
+        missing = np.isnan(values)
+        if missing.any():
+            count = values.size - int(np.count_nonzero(missing))
+            return float(np.where(missing, 0.0, values).sum() / count) if count else math.nan
+        return float(values.sum() / values.size)
+    return float(values.sum(dtype=np.float64) / values.size)
+
+
 def per_run(frame: pd.DataFrame, *, max_episode_steps: int = 1000) -> pd.DataFrame:
     """One row per run with the measures defined in this module's docstring.
 
@@ -163,56 +193,79 @@ def per_run(frame: pd.DataFrame, *, max_episode_steps: int = 1000) -> pd.DataFra
         frame: A sweep's rows (one per run × episode).
         max_episode_steps: Episode length, unless the frame has a ``max_episode_steps`` column.
     """
-    rows = []
+    rows: list[dict[str, Any]] = []
     parameter_columns = [c for c in frame.columns if c[:1].islower()]
-    for _, run in frame.groupby("run", sort=True):
-        run = run.sort_values("Episode")
-        episodes = len(run)
-        tail = run.tail(final_window(episodes))
-        success = run["Success"].to_numpy()
+    # One sort and plain arrays, sliced per run: a groupby and pandas operations per run took
+    # 88 s of the task variants' report (31,200 runs); the figures are the same, bit for bit.
+    frame = frame[frame["run"].notna()]  # as groupby drops a missing run number
+    order = np.lexsort((frame["Episode"].to_numpy(), frame["run"].to_numpy()))
+    numbers = frame["run"].to_numpy()[order]
+    if not numbers.size:
+        return pd.DataFrame(rows)
+    starts = np.flatnonzero(np.r_[True, numbers[1:] != numbers[:-1]])
+    ends = np.r_[starts[1:], numbers.size]
+    # Every column's value in each run's first row; whole columns only for the episode
+    # reporters measured (a column of text as Python objects costs a second per column).
+    firsts = {name: frame[name].iloc[order[starts]].to_numpy() for name in frame.columns}
+    measured = [name for name in _REPORTERS if name in frame]
+    column = {name: frame[name].to_numpy()[order] for name in measured}
+    success_all = column["Success"]
+    steps_all = column["Steps"]
+    for index, (begin, end) in enumerate(zip(starts.tolist(), ends.tolist(), strict=True)):
+        first = {name: values[index] for name, values in firsts.items()}
+        episodes = end - begin
+        window = final_window(episodes)
+        tail = slice(end - window, end)
+        head = slice(begin, begin + min(10, episodes))
+        success = success_all[begin:end]
         limit = (
-            int(run["max_episode_steps"].iloc[0])
-            if "max_episode_steps" in run
-            else max_episode_steps
+            int(first["max_episode_steps"]) if "max_episode_steps" in first else max_episode_steps
         )
         converged_at = convergence_episode(
-            success, run["Steps"].to_numpy(), limit, step_bound=_step_bound(run, limit)
+            success, steps_all[begin:end], limit, step_bound=_step_bound(first, limit)
         )
-        won = tail[tail["Success"]]
+        won = np.flatnonzero(np.asarray(success_all[tail], dtype=bool)) + (end - window)
         split = reward_split(
-            str(run["algorithm"].iloc[0]),
-            int(run["n_segments"].iloc[0]),
-            run["max_influence_distance"].iloc[0] if "max_influence_distance" in run else None,
+            str(first["algorithm"]),
+            int(first["n_segments"]),
+            first.get("max_influence_distance"),
         )
-        total = run["MeanRTDError"] * run["Steps"] * split
-        straight = won["PathLength"] / won["StraightDistance"].where(won["StraightDistance"] > 0)
-        row = {c: run[c].iloc[0] for c in parameter_columns}
-        final_deadlocks = float(tail["Deadlock"].mean())
+        error = column["MeanRTDError"]
+        total = error[begin:end] * steps_all[begin:end] * split
+        row = {c: first[c] for c in parameter_columns}
+        final_deadlocks = _mean(column["Deadlock"][tail])
+        if len(won):
+            distance = column["StraightDistance"][won]
+            positive = np.where(distance > 0, distance, np.nan)
+            straightness = _mean(column["PathLength"][won] / positive)
+            rotation = column["RootRotation"][won]
+            root_rotation = _mean(rotation)
+            per_step = _mean(rotation / steps_all[won])
+        else:
+            straightness = root_rotation = per_step = math.nan
         row.update(
             episodes=episodes,
-            success_rate=float(tail["Success"].mean()),
-            final_steps=float(tail["Steps"].mean()),
-            total_steps=int(run["Steps"].sum()),
+            success_rate=_mean(success_all[tail]),
+            final_steps=_mean(steps_all[tail]),
+            total_steps=int(steps_all[begin:end].sum()),
             converged=converged_at is not None,
             convergence_episode=converged_at if converged_at is not None else episodes + 1,
-            success_area=float(run["Success"].mean()),
-            deadlock_rate=float(run["Deadlock"].mean()),
+            success_area=_mean(success),
+            deadlock_rate=_mean(column["Deadlock"][begin:end]),
             deadlocked=converged_at is None and final_deadlocks >= 0.5,
-            first_rtd_error=float(run.head(min(10, episodes))["MeanRTDError"].mean()),
-            final_rtd_error=float(tail["MeanRTDError"].mean()),
+            first_rtd_error=_mean(error[head]),
+            final_rtd_error=_mean(error[tail]),
             # The paper's Fig. 8 quantity: an episode's total |RTD error| per agent, in the
             # units of a learner hearing the whole reward (local-joint's is split k ways).
-            first_rtd_error_total=float(total.head(min(10, episodes)).mean()),
-            final_rtd_error_total=float(total.tail(final_window(episodes)).mean()),
-            straightness=float(straight.mean()) if len(won) else math.nan,
-            root_rotation=float(won["RootRotation"].mean()) if len(won) else math.nan,
+            first_rtd_error_total=_mean(total[: min(10, episodes)]),
+            final_rtd_error_total=_mean(total[episodes - window :]),
+            straightness=straightness,
+            root_rotation=root_rotation,
             # Per step: longer episodes turn the root more, whatever the behaviour.
-            root_rotation_per_step=(
-                float((won["RootRotation"] / won["Steps"]).mean()) if len(won) else math.nan
-            ),
+            root_rotation_per_step=per_step,
         )
-        if "GuardSteps" in run:  # recorded by models that count overshoot-guard firings
-            row["guard_steps"] = int(run["GuardSteps"].sum())
+        if "GuardSteps" in column:  # recorded by models that count overshoot-guard firings
+            row["guard_steps"] = int(column["GuardSteps"][begin:end].sum())
         rows.append(row)
     return pd.DataFrame(rows)
 

@@ -14,7 +14,9 @@ the share of runs converged). A split-reward learner's RTD errors are rescaled b
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -74,11 +76,11 @@ def with_variants(frame: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
     for name in swept_parameters(runs):
         # None comes back from Parquet as NaN, which astype(str) keeps missing (pandas 3), and
         # a missing variant would drop out of every groupby: spell it as the sweep's value.
-        shown = frame[name].map(
-            lambda value: "None" if pd.isna(value) else variants.shown_value(value)
+        shown = _map_distinct(
+            frame[name], lambda value: "None" if pd.isna(value) else variants.shown_value(value)
         )
         if name in variants.LEARNER_PARAMETERS:
-            other = ~frame[name].map(lambda v, name=name: variants.is_default(name, v))
+            other = ~_map_distinct(frame[name], lambda v, name=name: variants.is_default(name, v))
             frame.loc[other, "variant"] += " " + name + "=" + shown[other]
         else:
             tasks.append(name + "=" + shown)
@@ -86,6 +88,17 @@ def with_variants(frame: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
     for part in tasks:
         frame["task"] = frame["task"].where(frame["task"] == "", frame["task"] + ", ") + part
     return frame
+
+
+def _map_distinct(column: pd.Series, function: Callable[[Any], Any]) -> pd.Series:
+    """``column.map(function)``, calling ``function`` once per distinct value.
+
+    A sweep's rows repeat each parameter value over millions of episodes (9.36 million rows of
+    the task variants, where mapping them one by one took half a minute of the report).
+    """
+    codes, distinct = pd.factorize(column, use_na_sentinel=False)
+    mapped = pd.Series(distinct).map(function)
+    return pd.Series(mapped.to_numpy()[codes], index=column.index, dtype=mapped.dtype)
 
 
 def _tasks(frame: pd.DataFrame) -> list[str]:

@@ -78,6 +78,8 @@ _DEFAULTS = {
 }
 #: Model parameters the wiring (and so exchanges_messages) depends on.
 _WIRING = ("max_influence_distance", "module_size", "module_decay")
+#: Learner parameters a matched control keeps (:func:`control_of`).
+_CONTROL_PARAMETERS = ("bootstrap", "module_size", "module_decay", "state_encoder")
 
 
 def _value(value: Any) -> Any:
@@ -156,15 +158,45 @@ def with_learners(runs: pd.DataFrame) -> pd.DataFrame:
     if "messages" in runs:  # classified by the caller's own model (the games' players)
         runs["messages"] = runs["messages"].astype(bool)
     else:
-        runs["messages"] = [exchanges_messages(row) for _, row in runs.iterrows()]
-    runs["control"] = [control_of(row) if row["messages"] else "" for _, row in runs.iterrows()]
+        wiring = ["algorithm", "n_segments", *(name for name in _WIRING if name in runs)]
+        runs["messages"] = _per_distinct(
+            runs, wiring, lambda rows: [exchanges_messages(row) for _, row in rows.iterrows()]
+        )
+    own = ["algorithm", "messages", *(name for name in _CONTROL_PARAMETERS if name in runs)]
+    runs["control"] = _per_distinct(
+        runs,
+        own,
+        lambda rows: [control_of(row) if row["messages"] else "" for _, row in rows.iterrows()],
+    )
     if tasks:
-        runs["task"] = runs[tasks].apply(
-            lambda row: ", ".join(f"{name}={row[name]}" for name in tasks), axis=1
+        runs["task"] = _per_distinct(
+            runs,
+            tasks,
+            lambda rows: rows.apply(
+                lambda row: ", ".join(f"{name}={row[name]}" for name in tasks), axis=1
+            ).tolist(),
         )
     else:
         runs["task"] = "the sweep's task"
     return runs
+
+
+def _per_distinct(
+    runs: pd.DataFrame, columns: list[str], label: Callable[[pd.DataFrame], list[Any]]
+) -> list[Any]:
+    """``label(runs[columns])``, computed once per distinct row of those columns.
+
+    A sweep's 31,200 runs hold a few hundred distinct learners and tasks; labelling every run
+    row by row took most of the report's tables. ``label`` gets the distinct rows with the
+    columns' own dtypes, so each row reads as it would in the whole frame.
+    """
+    part = runs[columns]
+    distinct = part.drop_duplicates()
+    # Groups numbered in order of first appearance, as drop_duplicates keeps them; None and
+    # NaN are a group of their own, as they are one distinct value.
+    codes = part.groupby(columns, sort=False, dropna=False).ngroup().to_numpy()
+    labels = label(distinct)
+    return [labels[code] for code in codes]
 
 
 def control_of(row: pd.Series | dict[str, Any]) -> str:
@@ -179,7 +211,7 @@ def control_of(row: pd.Series | dict[str, Any]) -> str:
     spec = find_algorithm(str(row["algorithm"]))
     kept = [
         f" {name}={shown_value(row[name])}"
-        for name in ("bootstrap", "module_size", "module_decay", "state_encoder")
+        for name in _CONTROL_PARAMETERS
         if name in row and not is_default(name, row[name])
     ]
     if spec is not None and spec.wiring.joint:
