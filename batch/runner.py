@@ -103,7 +103,10 @@ def execute_run(
     frame = pd.concat([frame, episodes.reset_index(drop=True)], axis=1)
     if spec.model != DEFAULT_MODEL:
         return spec.run, frame
-    return spec.run, frame.astype({"Success": bool, "Deadlock": bool})
+    # Only where a column is not bool already (the compiled engine's are): astype copies the
+    # whole frame, a tenth of the worker's time per run beside the engine's.
+    flags = {name: bool for name in ("Success", "Deadlock") if frame[name].dtype != bool}
+    return spec.run, frame.astype(flags) if flags else frame
 
 
 def _column_value(value: Any) -> Any:
