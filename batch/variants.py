@@ -29,6 +29,7 @@ belong to the learner (``rtd-q max_influence_distance=1`` is plain RTD, eq. 4–
 from __future__ import annotations
 
 import functools
+import hashlib
 import inspect
 import math
 from collections.abc import Callable
@@ -291,8 +292,23 @@ def _km(frame: pd.DataFrame) -> str:
     return f"{median} ({int(frame['converged'].sum())}/{len(frame)})"
 
 
+#: The last :func:`comparisons` computed, under its runs' fingerprint (:func:`_fingerprint`).
+_LAST_COMPARISONS: dict[bytes, pd.DataFrame] = {}
+
+
+def _fingerprint(runs: pd.DataFrame) -> bytes:
+    """A digest of ``runs``: its columns, dtypes, index and every value."""
+    digest = hashlib.blake2b(digest_size=32)
+    digest.update(repr((list(runs.columns), [str(t) for t in runs.dtypes])).encode())
+    digest.update(pd.util.hash_pandas_object(runs, index=True).to_numpy().tobytes())
+    return digest.digest()
+
+
 def comparisons(runs: pd.DataFrame) -> pd.DataFrame:
     """Every coordinating learner against its matched control, per task and n_segments.
+
+    A report asks for the comparisons of the same runs once per table, verdict and figure;
+    the last runs' are kept, under a digest of their contents, and a copy of them returned.
 
     Args:
         runs: :func:`mesa_rtd_batch.analysis.per_run`'s table of a sweep.
@@ -305,6 +321,14 @@ def comparisons(runs: pd.DataFrame) -> pd.DataFrame:
         verdicts ``ends better`` and ``faster`` (``None`` where uninformative), whether the
         learner is an RTD rule, and the ``random`` floor's success.
     """
+    key = _fingerprint(runs)
+    if key not in _LAST_COMPARISONS:
+        _LAST_COMPARISONS.clear()
+        _LAST_COMPARISONS[key] = _comparisons(runs)
+    return _LAST_COMPARISONS[key].copy()
+
+
+def _comparisons(runs: pd.DataFrame) -> pd.DataFrame:
     runs = with_learners(runs)
     rows = []
     for (task, n), group in runs.groupby(["task", "n_segments"], sort=True):
