@@ -9,6 +9,7 @@ place and so that every finished run can be stored at once, whichever executor
 from __future__ import annotations
 
 import importlib
+import io
 import itertools
 import json
 import sys
@@ -107,6 +108,26 @@ def execute_run(
     # whole frame, a tenth of the worker's time per run beside the engine's.
     flags = {name: bool for name in ("Success", "Deadlock") if frame[name].dtype != bool}
     return spec.run, frame.astype(flags) if flags else frame
+
+
+def _stored_run(
+    spec: RunSpec, engine: str = "mesa", plugins: Sequence[str] = ()
+) -> tuple[int, bytes | pd.DataFrame]:
+    """:func:`execute_run`, with its rows encoded as the Parquet file the sweep's folder stores.
+
+    Encoding in the worker leaves the sweep's own process only the file to write: there, one
+    encoding per run held the lock that the pool's threads need to hand out runs and take in
+    results, and the workers waited (164% of 2 cores busy on the task variants). Should the
+    encoding fail, the rows are returned as they are, and storing them names the run's file
+    and the reason.
+    """
+    number, frame = execute_run(spec, engine=engine, plugins=plugins)
+    buffer = io.BytesIO()
+    try:
+        frame.to_parquet(buffer, index=False)
+    except OSError:
+        return number, frame
+    return number, buffer.getvalue()
 
 
 def _column_value(value: Any) -> Any:
@@ -248,9 +269,13 @@ def run_sweep(
             specs = (spec for spec in sweep.iter_runs() if spec.run not in done)
             if engine == "compiled":
                 specs = _algorithms_first(specs)
-            results = executor.map_unordered(run, specs)
-            for number, frame in _progress(results, todo, progress):
-                folder.write_run(number, frame)
+            stored = partial(_stored_run, engine=engine, plugins=sweep.plugins)
+            results = executor.map_unordered(stored, specs)
+            for number, rows in _progress(results, todo, progress):
+                if isinstance(rows, bytes):
+                    folder.write_run_file(number, rows)
+                else:
+                    folder.write_run(number, rows)
             frame = folder.read_runs()
             folder.finish(
                 frame,

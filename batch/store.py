@@ -390,6 +390,14 @@ class SweepFolder:
         """
         atomic_write(self.run_path(run), lambda p: rows.to_parquet(p, index=False))
 
+    def write_run_file(self, run: int, data: bytes) -> None:
+        """Store one finished run durably, already encoded as its Parquet file.
+
+        Raises:
+            OutputError: If it cannot be written.
+        """
+        atomic_write(self.run_path(run), lambda p: Path(p).write_bytes(data))
+
     def read_runs(self) -> pd.DataFrame:
         """All stored runs' rows, sorted by run and episode.
 
