@@ -319,3 +319,50 @@ def test_the_total_rtd_error_per_episode_by_hand(algorithm, k):
     assert row["first_rtd_error_total"] == (2.0 + 0.5) / 2 * k
     assert row["final_rtd_error_total"] == (2.0 + 0.5) / 2 * k
     assert row["first_rtd_error"] == (0.5 + 0.25) / 2
+
+
+@pytest.mark.parametrize(
+    "values",
+    [
+        [0.1, 0.2, 0.7],
+        [0.1, math.nan, 0.2, math.nan, 1e-17, 3.3],
+        [math.nan, math.nan],
+        [True, False, True],
+        [3, 5, 8],
+        list(np.random.default_rng(1).random(1000) * 1e6) + [math.nan] * 7,
+    ],
+)
+def test_a_run_mean_is_the_pandas_mean_bit_for_bit(values):
+    array = np.array(values)
+    expected = pd.Series(array).mean()
+    got = analysis._mean(array)
+    assert (math.isnan(got) and math.isnan(expected)) or got == expected
+
+
+def test_per_run_does_not_depend_on_the_rows_order():
+    rng = np.random.default_rng(4)
+    rows = []
+    for run in range(3):
+        for episode in range(1, 61):
+            success = bool(rng.random() < 0.5 + 0.1 * run)
+            rows.append(
+                {
+                    "run": run, "algorithm": "rtd-q", "n_segments": 3, "seed": run,
+                    "Episode": episode, "Steps": int(rng.integers(5, 200)),
+                    "Success": success, "Deadlock": not success and rng.random() < 0.3,
+                    "MeanRTDError": math.nan if episode % 7 == 0 else float(rng.random()),
+                    "PathLength": float(rng.random() * 3), "RootRotation": float(rng.random()),
+                    "StraightDistance": float(rng.integers(0, 3)),
+                }
+            )  # fmt: skip
+    frame = pd.DataFrame(rows)
+    ordered = analysis.per_run(frame)
+    shuffled = analysis.per_run(frame.sample(frac=1.0, random_state=5))
+    pd.testing.assert_frame_equal(ordered, shuffled, check_exact=True)
+    # By hand for run 1: the final window's success and the first ten episodes' error.
+    one = frame[frame["run"] == 1]
+    assert ordered.loc[1, "success_rate"] == one["Success"].tail(50).mean()
+    assert ordered.loc[1, "first_rtd_error"] == one["MeanRTDError"].head(10).mean()
+    won = one.tail(50)[one.tail(50)["Success"]]
+    straight = won["PathLength"] / won["StraightDistance"].where(won["StraightDistance"] > 0)
+    assert ordered.loc[1, "straightness"] == straight.mean()

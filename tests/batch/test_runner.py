@@ -123,3 +123,14 @@ def test_the_compiled_engine_refuses_what_it_lacks_before_any_run(monkeypatch):
         run_sweep(sweep, engine="compiled", progress=False)
     with pytest.raises(ValueError, match=r"engine must be one of 'mesa', 'compiled'"):
         run_sweep(Sweep.create(**SMALL_SWEEP), engine="gpu", progress=False)
+
+
+@pytest.mark.parametrize("engine", ["mesa", "compiled"])
+def test_a_stored_run_file_is_its_rows_as_parquet_byte_for_byte(engine, tmp_path):
+    sweep = Sweep.create(**SMALL_SWEEP)
+    run_sweep(sweep, engine=engine, out=tmp_path / "out", progress=False)
+    for spec in sweep.iter_runs():
+        _, rows = runner.execute_run(spec, engine=engine)
+        rows.to_parquet(tmp_path / "expected.parquet", index=False)
+        stored = tmp_path / "out" / "runs" / f"run-{spec.run:06d}.parquet"
+        assert stored.read_bytes() == (tmp_path / "expected.parquet").read_bytes()

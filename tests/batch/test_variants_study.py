@@ -194,3 +194,36 @@ def test_with_files_beside_it_the_markdown_shows_the_decisive_cells_and_links_th
     cells = files["coordination.csv"]
     assert cells["n_segments"].tolist() == [4, 5]
     assert cells["ends better"].tolist() == ["yes", "no"]
+
+
+def test_comparisons_of_changed_runs_are_computed_again_and_a_copy_is_returned():
+    runs = _runs({("random", None): [0.0] * 6, ("rtd-q", None): HIGH, ("rtd-q", 0): LOW})
+    first = variants.comparisons(runs)
+    assert bool(first["ends better"].iloc[0])
+    first.loc[:, "ends better"] = False  # the caller's copy: the next answer is unchanged
+    assert bool(variants.comparisons(runs)["ends better"].iloc[0])
+    # The same learners with the control now as good: a new answer, not the kept one.
+    swapped = runs.copy()
+    control = swapped["max_influence_distance"] == 0
+    swapped.loc[control, "success_rate"] = HIGH
+    assert not variants.comparisons(swapped)["ends better"].iloc[0]
+
+
+def test_labels_are_the_same_whichever_row_of_a_learner_comes_first():
+    # Runs of two tasks interleaved, None beside numbers: each run keeps its own labels.
+    runs = pd.concat(
+        [
+            _runs({("rtd-q", None): HIGH, ("rtd-q", 0): LOW}, task="sparse"),
+            _runs({("rtd-q", 0): LOW, ("rtd-q", None): HIGH, ("random", None): [0.0] * 6}),
+            _runs({("rtd-q", 1): LOW}, task="distance"),
+        ],
+        ignore_index=True,
+    ).sample(frac=1.0, random_state=3)
+    labelled = variants.with_learners(runs)
+    for _, row in labelled.iterrows():
+        distance = row["max_influence_distance"]
+        expected = "rtd-q" if pd.isna(distance) else f"rtd-q max_influence_distance={int(distance)}"
+        assert row["learner"] == (expected if row["algorithm"] == "rtd-q" else "random")
+        assert row["task"] == f"reward={row['reward']}"
+        assert row["messages"] == variants.exchanges_messages(row)
+        assert row["control"] == (variants.control_of(row) if row["messages"] else "")
