@@ -5,12 +5,13 @@ Every learner trains on the compiled engine (:func:`mesa_rtd_models.mjr.engine.r
 (:data:`TASK`). The targets are truly held out (issue 24): each seed splits the arm's reachable
 cells (:func:`target_split`) into training cells, from which every training episode's target is
 drawn (``target_cells``), and a disjoint set of held-out cells, never a training target. At each
-checkpoint the engine's final Q-tables are installed into a Mesa model of the same parameters
-(:func:`install_tables`) and :meth:`MultiJointRobot.evaluate
-<mesa_rtd_models.mjr.model.MultiJointRobot.evaluate>` runs greedy episodes on the held-out cells,
-and as many on training cells (the in-sample success beside it). The tables equal the Mesa
-model's own bit for bit (the engine's contract), so the figures do not depend on which of the two
-trained the policy; the tests check that too.
+checkpoint greedy episodes from the engine's final Q-tables run on the held-out cells, and as
+many on training cells (the in-sample success beside it), on the engine too
+(:func:`~mesa_rtd_models.mjr.engine.evaluate_compiled`, whose frames equal
+:meth:`MultiJointRobot.evaluate <mesa_rtd_models.mjr.model.MultiJointRobot.evaluate>`'s for a
+Mesa model holding those tables: :func:`install_tables` loads them into one). The tables equal
+the Mesa model's own bit for bit (the engine's contract), so the figures do not depend on which
+of the two trained or evaluated the policy; the tests check that too.
 
 A checkpoint is a run of its own: the engine trains from the first episode only, and the run
 with ``max_episodes=k`` is the first ``k`` episodes of any longer run of the same seed. So
@@ -43,7 +44,7 @@ from mesa_rtd_batch.analysis import mean_ci
 from mesa_rtd_batch.executors import LocalProcesses
 from mesa_rtd_batch.store import atomic_write
 from mesa_rtd_models.mjr import MultiJointRobot
-from mesa_rtd_models.mjr.engine import JointTable, run_compiled
+from mesa_rtd_models.mjr.engine import JointTable, evaluate_compiled, run_compiled
 from mesa_rtd_models.mjr.physics import N_ACTIONS
 
 #: The task every learner gets, the same for all ("do not tune per algorithm").
@@ -207,9 +208,15 @@ class _Job:
 def _run_job(job: _Job) -> dict[str, Any]:
     params = dict(job.params) | {"n_segments": job.n_segments, "max_episodes": job.episodes_trained}
     training, held_out = target_split(job.n_segments, job.seed, params)
-    model = trained_model(job.seed, **params | {"target_cells": training})
-    frame = model.evaluate(targets=held_out, episodes=job.evaluation_episodes)
-    inside = model.evaluate(targets=training, episodes=job.evaluation_episodes)
+    params["target_cells"] = training
+    model = MultiJointRobot(rng=job.seed, **params)  # checks them, as the engine would
+    if model.learns:
+        tables = run_compiled(job.seed, **params).tables
+    else:  # random: nothing to learn, and its tables are not read
+        tables = [np.zeros((model.state_encoder.n_states, N_ACTIONS))] * len(model.learners)
+    # The Mesa model's evaluate() of these tables, on the engine (equal frames, tested).
+    frame = evaluate_compiled(tables, held_out, job.evaluation_episodes, **params)
+    inside = evaluate_compiled(tables, training, job.evaluation_episodes, **params)
     return {
         "algorithm": job.label,
         "n_segments": job.n_segments,

@@ -144,10 +144,12 @@ def splice(fn: Callable[..., Any], helpers: Iterable[Callable[..., Any]]) -> Any
     or less). Splicing at the source gives numba the loop the pieces spell out, written once.
 
     A helper is spliced where it is called as a statement, ``helper(...)`` or
-    ``targets = helper(...)``, with the caller's variables of the helper's parameter names as
-    its arguments, in order (so its body reads and writes them as the caller's); its one
+    ``targets = helper(...)``, with one distinct variable of the caller for each parameter, in
+    order (so its body reads and writes them as the caller's, whatever they are named); its one
     ``return`` is its last statement, and becomes the assignment to ``targets``. Helpers are
-    spliced into helpers too.
+    spliced into helpers too. A helper's other variables (those it assigns) are its own: they
+    are renamed where spliced, so a loop variable ``k`` in a helper called inside the caller's
+    loop over ``k`` does not overwrite the caller's.
 
     Args:
         fn: A plain Python function (a numba dispatcher's ``py_func`` is taken).
@@ -216,12 +218,35 @@ def _helper_body(helper: Callable[..., Any]) -> tuple[list[str], list[ast.stmt]]
     return [argument.arg for argument in definition.args.args], body
 
 
+class _Renamer(ast.NodeTransformer):
+    """Renames the variables of a spliced body that are the helper's own (:func:`splice`)."""
+
+    def __init__(self, names: dict[str, str]) -> None:
+        self.names = names
+
+    @staticmethod
+    def assigned(body: list[ast.stmt]) -> set[str]:
+        """The names the statements assign (stores, loop targets, augmented assignments)."""
+        return {
+            node.id
+            for statement in body
+            for node in ast.walk(statement)
+            if isinstance(node, ast.Name) and not isinstance(node.ctx, ast.Load)
+        }
+
+    def visit_Name(self, node: ast.Name) -> ast.Name:
+        if node.id in self.names:
+            return ast.copy_location(ast.Name(self.names[node.id], node.ctx), node)
+        return node
+
+
 class _Splicer(ast.NodeTransformer):
     """Replaces the statements that call a helper by its body (see :func:`splice`)."""
 
     def __init__(self, bodies: dict[str, tuple[list[str], list[ast.stmt]]]) -> None:
         self.bodies = bodies
         self.within: list[str] = []  # the helpers being spliced, outermost first
+        self.spliced = 0  # splices so far: each splice's own variables get a number of its own
 
     def generic_visit(self, node: ast.AST) -> ast.AST:
         for name in ("body", "orelse"):
@@ -239,13 +264,21 @@ class _Splicer(ast.NodeTransformer):
             return [statement]
         parameters, body = self.bodies[name]
         given = [argument.id if isinstance(argument, ast.Name) else None for argument in call.args]
-        if call.keywords or given != parameters:
+        distinct = None not in given and len(set(given)) == len(given) == len(parameters)
+        if call.keywords or not distinct:
             raise ValueError(
-                f"splice: {name} must be called with the variables {', '.join(parameters)}"
+                f"splice: {name} must be called with {len(parameters)} distinct variables, "
+                f"one for each of {', '.join(parameters)}"
             )
         if name in self.within:
             raise ValueError(f"splice: {name} calls itself, through {' → '.join(self.within)}")
         body = copy.deepcopy(body)
+        self.spliced += 1
+        # The parameters become the caller's variables; the helper's own, fresh ones.
+        names = {own: f"{own}__{self.spliced}" for own in _Renamer.assigned(body)}
+        names.update(zip(parameters, given, strict=True))
+        renamer = _Renamer(names)
+        body = [renamer.visit(node) for node in body]
         value = body.pop().value if isinstance(body[-1], ast.Return) else None
         if isinstance(statement, ast.Assign):
             if value is None:

@@ -203,6 +203,18 @@ def sparse_entries(rows):
     return words, actions, values
 
 
+@cached(_CACHE)
+def sparse_rows(words, actions, values):
+    """A joint table holding :func:`sparse_entries`' entries, written in their order."""
+    rows = Dict.empty(JOINT_KEY, JOINT_ROW)
+    for i in range(actions.shape[0]):
+        key = (words[i, 0], words[i, 1])
+        if key not in rows:
+            rows[key] = Dict.empty(types.int64, types.float64)
+        rows[key][actions[i]] = values[i]
+    return rows
+
+
 # ------------------------------------------------- deferred environment feedback (next-decision)
 # bootstrap="next-decision" delivers a step's environment feedback in the next step's act, just
 # before the learner chooses. These two helpers are that delivery and TDLearner.learn, for the

@@ -79,31 +79,36 @@ step size: of its code too): editing any of them recompiles the kernels.
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections import namedtuple
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+import pandas as pd
 from numba import njit
 
 from mesa_rtd import kernels
 from mesa_rtd.compiled import cache_folder, cached, compile_function, rebound, splice, tables
+from mesa_rtd.validation import check_int
 from mesa_rtd_models.mjr import engine_parts as parts
 from mesa_rtd_models.mjr import physics
+from mesa_rtd_models.mjr.arguments import MAX_INT64
 from mesa_rtd_models.mjr.engine_parts import (
-    _ANY,
     _CACHE_DIR,
+    _COUNT,
     _DISTRIBUTED,
     _HAS,
     _HAS_PAIR,
+    _LISTED,
     _PAIR_A,
     _PAIR_S,
     _PLAIN,
-    _SPAN_HIGH,
-    _SPAN_LOW,
     _WEIGHT,
     COMPILED_PHYSICS,
     _allocate,
+    _clear_traces,
     _cooperative_feedback,
     _deferred_dense,
     _deferred_joint,
@@ -144,11 +149,13 @@ from mesa_rtd_models.mjr.engine_setup import (
     _check_seed,
     _check_supported,
     _episodes,
+    _initial_tables,
     _joint_table,
     _params,
     _rule,
     _tables,
 )
+from mesa_rtd_models.mjr.evaluation import EVALUATION_SEED
 from mesa_rtd_models.mjr.model import MultiJointRobot
 from mesa_rtd_models.mjr.physics import N_ACTIONS, ROTATIONS, STEP_DEGREES
 
@@ -159,6 +166,7 @@ __all__ = [
     "JointTable",
     "check_supported",
     "compensated_mean",
+    "evaluate_compiled",
     "run_compiled",
 ]
 
@@ -174,7 +182,7 @@ _PLAN = Plan(False, False, False, False, False, False)
 
 def _run(
     rng, p, initial_headings, cos_t, sin_t, reward_params, order, hears, start, senders,
-    receivers, edge_weights, target_cells,
+    receivers, edge_weights, target_cells, initial_q, initial_rows,
 ):  # fmt: skip
     """Every episode of ``MultiJointRobot.run_model()``: its start, its steps, its end.
 
@@ -200,6 +208,10 @@ def _run(
         q, qf, ef, di, acc, rows, traces, pair, turns, chosen, ints, floats, trail_x, trail_y, xs,
         ys, headings, temps, stored, targets, without,
     ) = _allocate(p, initial_headings.shape[0], joint, extended)  # fmt: skip
+    if initial_q.shape[0] > 0:  # an evaluation starts from a trained run's tables
+        q[:] = initial_q
+    if len(initial_rows) > 0:
+        rows = initial_rows
     start_pose = headings.copy()  # the step's start pose (torque_budget)
     target_c = p.target_c
     target_r = p.target_r
@@ -220,6 +232,10 @@ def _run(
             )
             if not ok:
                 return 1, episode - 1, ints, floats, q, rows
+        elif p.cycle_targets:  # Evaluation.evaluate: episode k aims at the k-th cell, cycling
+            cycled = (episode - 1) % target_cells.shape[0]
+            target_c = target_cells[cycled, 0]
+            target_r = target_cells[cycled, 1]
         headings[:] = initial_headings
         if p.random_pose and not draw_pose(
             rng, headings, p.base_x, p.base_y, p.segment_length, p.cell_size, target_c,
@@ -288,7 +304,6 @@ def _episode(
     distributed = extended and p.update == _DISTRIBUTED
     n_segments = headings.shape[0]
     n_acting = n_segments - 1
-    n_cells = p.n_states * N_ACTIONS
     n_joint = N_ACTIONS**n_acting if joint else 1  # JAL's composite actions
     parameters = p.step_parameters  # the step size's own
     tip_x, tip_y = tip_position(headings, p.base_x, p.base_y, p.segment_length, cos_t, sin_t)
@@ -377,34 +392,39 @@ def _episode(
                                 a = b
                                 break
                             k -= 1
-                discount = trace_discount(p.trace_mode, p.gamma, p.trace_decay, greedy)
-                if discount == 0.0:
-                    if di[j, _ANY]:
-                        ef[j, di[j, _SPAN_LOW] : di[j, _SPAN_HIGH]] = 0.0
-                        di[j, _SPAN_LOW] = n_cells
-                        di[j, _SPAN_HIGH] = 0
-                        di[j, _ANY] = 0
-                else:
-                    if di[j, _HAS_PAIR]:
-                        marked = di[j, _PAIR_S] * N_ACTIONS + di[j, _PAIR_A]
+                if learns:  # TDLearner.start; an evaluation (or random) starts no pair
+                    discount = trace_discount(p.trace_mode, p.gamma, p.trace_decay, greedy)
+                    if discount == 0.0:
+                        _clear_traces(ef, di, j)
+                    else:
+                        count = di[j, _COUNT]
+                        if di[j, _HAS_PAIR]:
+                            marked = di[j, _PAIR_S] * N_ACTIONS + di[j, _PAIR_A]
+                            # A listed entry is non-zero, unless a replacing trace or underflow
+                            # zeroed it: only then look it up.
+                            listed = ef[j, marked] != 0.0
+                            if not listed:
+                                for k in range(_LISTED, _LISTED + count):
+                                    if di[j, k] == marked:
+                                        listed = True
+                                        break
+                            if not listed:
+                                di[j, _LISTED + count] = marked
+                                count += 1
+                                di[j, _COUNT] = count
+                            if p.replacing:
+                                ef[j, marked] = 1.0
+                            else:
+                                ef[j, marked] += 1.0
+                        for k in range(_LISTED, _LISTED + count):
+                            ef[j, di[j, k]] *= discount
                         if p.replacing:
-                            ef[j, marked] = 1.0
-                        else:
-                            ef[j, marked] += 1.0
-                        di[j, _ANY] = 1
-                        di[j, _SPAN_LOW] = min(di[j, _SPAN_LOW], marked)
-                        di[j, _SPAN_HIGH] = max(di[j, _SPAN_HIGH], marked + 1)
-                    if di[j, _ANY]:
-                        faded = ef[j, di[j, _SPAN_LOW] : di[j, _SPAN_HIGH]]
-                        for i in range(faded.shape[0]):
-                            faded[i] *= discount
-                    if p.replacing:
-                        ef[j, s * N_ACTIONS + a] = 0.0
-                di[j, _PAIR_S] = s
-                di[j, _PAIR_A] = a
-                di[j, _HAS_PAIR] = 1
-                for field in range(_HAS, _WEIGHT + 1):  # _reset_step (a slice view costs)
-                    acc[j, field] = 0.0
+                            ef[j, s * N_ACTIONS + a] = 0.0
+                    di[j, _PAIR_S] = s
+                    di[j, _PAIR_A] = a
+                    di[j, _HAS_PAIR] = 1
+                    for field in range(_HAS, _WEIGHT + 1):  # _reset_step (a slice view costs)
+                        acc[j, field] = 0.0
                 if noisy:
                     if simultaneous:
                         chosen[j] = a  # it slips when performed, once all have chosen
@@ -592,6 +612,8 @@ def _feed_back(
     return total / n_acting, guarded_steps
 
 
+#: The code that splices the loop, which a kernel's cache must follow too.
+_SPLICER = inspect.getmodule(splice)
 #: The compiled kernels by plan (None: the general kernel) and step size, made on first use.
 _KERNELS: dict[tuple[Plan | None, Any], Any] = {}
 #: _run with its pieces spliced in (mesa_rtd.compiled.splice), made on first use.
@@ -620,7 +642,8 @@ def _kernel(plan: Plan | None, step_size: Any = kernels.alpha_rate) -> Any:
         if step_size is not kernels.alpha_rate:
             suffix += "_" + step_size.__name__
             if getattr(kernels, step_size.__name__, None) is not step_size:  # a user's
-                folder = cache_folder("engine-rule", physics, kernels, tables, parts, step_size)
+                sources = (physics, kernels, tables, parts, _SPLICER, step_size)
+                folder = cache_folder("engine-rule", *sources)
             own = {**_message_py.__globals__, "_STEP_SIZE": compile_function(step_size)}
             replace["_receive"] = njit(inline="always")(rebound(_message_py, own))
         run = _SPLICED.get("_run")
@@ -704,3 +727,73 @@ def run_compiled(rng: int, **model_params: Any) -> EngineResult:
     )
     episodes = _episodes(ints[:n_episodes], floats[:n_episodes])
     return EngineResult(episodes, tables_, generator.bit_generator.state)
+
+
+def evaluate_compiled(
+    tables: Sequence[Any],
+    targets: Sequence[Sequence[int]] | None = None,
+    episodes: int = 20,
+    **model_params: Any,
+) -> pd.DataFrame:
+    """:meth:`~mesa_rtd_models.mjr.model.MultiJointRobot.evaluate`, compiled.
+
+    Greedy episodes from ``tables`` (a run's final Q-tables, :attr:`EngineResult.tables`) on
+    the ``targets`` cells: the frame the Mesa model's ``evaluate(targets, episodes)`` returns
+    when its learners hold those tables, exactly (the same draws from the same generator,
+    seeded from :data:`~mesa_rtd_models.mjr.evaluation.EVALUATION_SEED`). It is the training
+    kernel with nothing learning: ε = 0 (``random`` keeps acting at random), each episode from
+    the initial pose, episode k aiming at ``targets[k % len(targets)]``, action noise and the
+    torque budget as in training.
+
+    Args:
+        tables: One ``(n_states, 3)`` array per learner, root first, or one
+            :class:`JointTable` for ``jal`` (``random``'s are not read, but checked).
+        targets: As ``evaluate`` takes them (``None``: its seeded draw of ``episodes`` cells).
+        episodes: How many episodes (≥ 1).
+        **model_params: The parameters the tables were trained with.
+
+    Returns:
+        One row per episode: ``target``, ``Steps`` (int) and ``Success`` (bool).
+
+    Raises:
+        ValueError: Naming the parameter, for a value the model or ``evaluate`` refuses, for
+            ``tables`` that do not fit, and for ``algorithm="distributed-q"`` (its greedy
+            action is the stored policy, which the tables do not hold).
+    """
+    episodes = check_int("episodes", episodes, low=1, high=MAX_INT64)
+    model = MultiJointRobot(rng=0, **model_params)
+    _check_supported(model_params, model)
+    p = _params(model)
+    if p.update == _DISTRIBUTED:
+        raise ValueError(
+            f"algorithm={model.algorithm!r}: its greedy action is the stored policy, which "
+            "the tables do not hold; evaluate the Mesa model"
+        )
+    cells = model._evaluation_targets(targets, episodes)
+    initial_q, initial_rows = _initial_tables(model, tables)
+    p = p._replace(
+        learns=False,
+        epsilon=0.0 if model.learns else p.epsilon,
+        random_target=False,
+        random_pose=False,
+        cycle_targets=True,
+        max_episodes=episodes,
+        use_limit=False,
+    )
+    arrays = _tables(model)._replace(
+        target_cells=np.array(cells, np.int64).reshape(-1, 2),
+        initial_q=initial_q,
+        initial_rows=initial_rows,
+    )
+    run = _kernel(None, _rule(model).step_size)
+    generator = np.random.default_rng([EVALUATION_SEED, 1])
+    _, n_episodes, ints, floats, _, _ = run(generator, p, *arrays)
+    rows = _episodes(ints[:n_episodes], floats[:n_episodes])
+    frame = pd.DataFrame(
+        {
+            "target": [cells[k % len(cells)] for k in range(n_episodes)],
+            "Steps": rows["Steps"].to_numpy(np.int64),
+            "Success": rows["Success"].to_numpy(bool),
+        }
+    )
+    return frame

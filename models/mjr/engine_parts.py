@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit, types
 from numba.typed import Dict
 
-from mesa_rtd import kernels
+from mesa_rtd import compiled, kernels
 from mesa_rtd.compiled import (
     RULE_KERNELS,
     cache_folder,
@@ -67,7 +67,8 @@ torque_penalised = COMPILED_PHYSICS.torque_penalised
 
 # The kernels inline the physics, the rules' kernels, the tables' functions and this module's:
 # numba stamps a cache with the source of its own file only, so the folder is named after theirs.
-_CACHE_DIR = cache_folder("engine-physics", physics, kernels, tables, __file__)
+# mesa_rtd.compiled splices the engine's loop (splice): a change to it changes the kernels too.
+_CACHE_DIR = cache_folder("engine-physics", physics, kernels, tables, compiled, __file__)
 
 
 def _cached(**options: Any) -> Any:
@@ -95,12 +96,16 @@ _JOINT_KEY = tables.JOINT_KEY
 _JOINT_ROW = tables.JOINT_ROW
 _TRACE_KEY = tables.TRACE_KEY
 
-#: Dense learners' integers (learner, field): the span of trace entries marked since the last
-#: clear (every trace outside it is 0, and stays 0 when faded), whether any is, the current
-#: pair and whether there is one. Their Q-tables are q (learner, state, action) and the traces
-#: ef (learner, state·N_ACTIONS + action).
-_DENSE_FIELDS = ("span_low", "span_high", "any", "pair_s", "pair_a", "has_pair")
-_SPAN_LOW, _SPAN_HIGH, _ANY, _PAIR_S, _PAIR_A, _HAS_PAIR = range(len(_DENSE_FIELDS))
+#: Dense learners' integers (learner, field): how many trace entries were marked since the last
+#: clear (0: none, DenseTraces' ``_any`` false), the current pair and whether there is one;
+#: from column :data:`_LISTED` on, the entries marked, each once. Every trace not listed is 0
+#: and stays 0 when faded, so a step fades and applies the listed entries only: at most one per
+#: step of the episode, where a span from the lowest to the highest covered thousands of
+#: target-relative states. Their Q-tables are q (learner, state, action) and the traces ef
+#: (learner, state·N_ACTIONS + action).
+_DENSE_FIELDS = ("count", "pair_s", "pair_a", "has_pair")
+_COUNT, _PAIR_S, _PAIR_A, _HAS_PAIR = range(len(_DENSE_FIELDS))
+_LISTED = len(_DENSE_FIELDS)
 #: Every learner's step accumulators (TDLearner._reset_step) and its value range
 #: [low − slack, high + slack] (the tables' initial value is 0.0), as (learner, field).
 _STEP_FIELDS = ("value", "has", "rate", "current", "trace", "abs", "weight", "low", "high", "slack")
@@ -322,7 +327,7 @@ def _deliver(p, q, di, acc, i, carried, next_value, weight, rate, parameters):
     (its influence decay) and step rate ``rate``; ``parameters`` are the step size's own.
     """
     si = di[i, _PAIR_S]
-    traced = di[i, _ANY] != 0
+    traced = di[i, _COUNT] != 0
     _hold_value(q, di, acc, i)  # after the loads above, which it repeats (no store between)
     best = 0.0  # max Q(s_t, ·), for Peng's trace error
     if p.peng and traced:
@@ -345,22 +350,22 @@ def _dense_learn(q, qf, ef, di, acc, j):
     """``TDLearner.learn`` of dense learner ``j`` with both guards: (error, guarded).
 
     Its step sums applied to its pair, and along its traces: Q += step · E, kept in range.
-    Outside the trace span E = 0, and Q + step·0 = Q (Q never holds -0.0 and the step is
+    Where no entry is listed E = 0, and Q + step·0 = Q (Q never holds -0.0 and the step is
     finite), which lies in range already.
     """
     s = di[j, _PAIR_S]
     a = di[j, _PAIR_A]
-    trace_here = ef[j, s * N_ACTIONS + a] if di[j, _ANY] else 0.0
+    trace_here = ef[j, s * N_ACTIONS + a] if di[j, _COUNT] else 0.0
     current_step, trace_step, guarded = gain_guard(
         acc[j, _RATE], trace_here, acc[j, _CURRENT], acc[j, _TRACE]
     )
     low = acc[j, _LOW] - acc[j, _SLACK]
     high = acc[j, _HIGH] + acc[j, _SLACK]
     if trace_step != 0.0:
-        values = qf[j, di[j, _SPAN_LOW] : di[j, _SPAN_HIGH]]
-        eligible = ef[j, di[j, _SPAN_LOW] : di[j, _SPAN_HIGH]]
-        for i in range(values.shape[0]):
-            values[i], hit = clamp(values[i] + trace_step * eligible[i], low, high)
+        # Spliced into _feed_back's loop over k: its locals are the caller's, so not k.
+        for listing in range(_LISTED, _LISTED + di[j, _COUNT]):
+            cell = di[j, listing]
+            qf[j, cell], hit = clamp(qf[j, cell] + trace_step * ef[j, cell], low, high)
             guarded |= hit
     q[j, s, a], hit = clamp(q[j, s, a] + current_step, low, high)
     guarded |= hit
@@ -400,6 +405,14 @@ def _deferred_joint(p, after, share, rows, traces, acc, pair, n_joint, alpha, ep
 
 # ---------------------------------------------------------------- an episode's start and end
 @njit(cache=True, inline="always")
+def _clear_traces(ef, di, j):
+    """``DenseTraces.clear`` of dense learner ``j``: its listed entries back to 0, none listed."""
+    for k in range(_LISTED, _LISTED + di[j, _COUNT]):
+        ef[j, di[j, k]] = 0.0
+    di[j, _COUNT] = 0
+
+
+@njit(cache=True, inline="always")
 def _end_episode(p, ef, di, acc, traces, pair):
     """``activation.end_episode``: traces cleared, no current pair, the range widened by slack."""
     for i in range(acc.shape[0]):
@@ -410,13 +423,8 @@ def _end_episode(p, ef, di, acc, traces, pair):
         traces.clear()
         pair[3] = 0
         return
-    n_cells = ef.shape[1]
     for j in range(di.shape[0]):
-        if di[j, _ANY]:
-            ef[j, di[j, _SPAN_LOW] : di[j, _SPAN_HIGH]] = 0.0
-            di[j, _SPAN_LOW] = n_cells
-            di[j, _SPAN_HIGH] = 0
-            di[j, _ANY] = 0
+        _clear_traces(ef, di, j)
         di[j, _HAS_PAIR] = 0
 
 
@@ -458,8 +466,9 @@ def _allocate(p, n_segments, joint, extended):
     n_cells = p.n_states * N_ACTIONS
     q = np.zeros((n_dense, p.n_states, N_ACTIONS))
     ef = np.zeros((n_dense, n_cells))
-    di = np.zeros((n_dense, len(_DENSE_FIELDS)), np.int64)
-    di[:, _SPAN_LOW] = n_cells
+    # An episode marks at most one entry a step (the pair before the step's), each listed once.
+    listed = min(n_cells, p.max_episode_steps + 1)
+    di = np.zeros((n_dense, _LISTED + listed), np.int64)
     acc = np.zeros((1 if joint else n_acting, len(_STEP_FIELDS)))
     if p.initial_value != 0.0:
         q[:] = p.initial_value
@@ -492,12 +501,13 @@ def _joint_act(rng, p, key, headings, turns, rows, traces, pair, acc, n_joint, e
     else:
         a = _sparse_greedy(rng, rows, key, n_joint)
         greedy = True
-    discount = trace_discount(p.trace_mode, p.gamma, p.trace_decay, greedy)
-    previous = (pair[0], pair[1], pair[2])
-    _start_joint(key, a, discount, previous, pair[3] != 0, p.replacing, p.cutoff, traces)
-    pair[0], pair[1], pair[2], pair[3] = key[0], key[1], a, 1
-    for field in range(_HAS, _WEIGHT + 1):  # _reset_step
-        acc[0, field] = 0.0
+    if p.learns:  # TDLearner.start; an evaluation (or random) starts no pair
+        discount = trace_discount(p.trace_mode, p.gamma, p.trace_decay, greedy)
+        previous = (pair[0], pair[1], pair[2])
+        _start_joint(key, a, discount, previous, pair[3] != 0, p.replacing, p.cutoff, traces)
+        pair[0], pair[1], pair[2], pair[3] = key[0], key[1], a, 1
+        for field in range(_HAS, _WEIGHT + 1):  # _reset_step
+            acc[0, field] = 0.0
     composite = a
     for m in range(turns.shape[0]):
         member = composite % N_ACTIONS

@@ -23,7 +23,7 @@ from mesa_rtd.rules import Rule, rule_of
 from mesa_rtd_models.mjr.agents import DifferenceRewardSegment, Segment
 from mesa_rtd_models.mjr.engine_parts import _FLOAT_COLUMNS, _INT_COLUMNS, _UPDATES
 from mesa_rtd_models.mjr.episodes import EPISODE_COLUMNS
-from mesa_rtd_models.mjr.physics import COS, SIN, TURN
+from mesa_rtd_models.mjr.physics import COS, N_ACTIONS, SIN, TURN
 from mesa_rtd_models.mjr.world import (
     GrandPrixReward,
     LinkOrientation,
@@ -71,16 +71,17 @@ Params = namedtuple(
         "step_parameters",
         "max_temperature", "temperature_decay", "moderation", "diffusion", "initial_value",
         "difference", "next_decision", "modular", "n_environment", "torque_budget",
-        "torque_penalty", "listed_targets", "credit",
+        "torque_penalty", "listed_targets", "credit", "cycle_targets",
     ],
 )  # fmt: skip
-#: The tables of a run: the initial pose, cos and sin of the headings, the reward's parameters
-#: and the feedback schedule's arrays (mesa_rtd.activation.Schedule; empty for the joint
-#: learner).
+#: The tables of a run: the initial pose, cos and sin of the headings, the reward's parameters,
+#: the feedback schedule's arrays (mesa_rtd.activation.Schedule; empty for the joint learner),
+#: the listed target cells, and the Q-tables the learners start from (empty: the initial
+#: value; an evaluation's are a trained run's, :func:`_initial_tables`).
 Tables = namedtuple(
     "Tables",
     "initial_headings cos_t sin_t reward_params order hears start senders receivers weights "
-    "target_cells",
+    "target_cells initial_q initial_rows",
 )
 # The learners' state is kept in plain arrays indexed by the fields below: a numba record of
 # arrays costs an atomic incref and decref on every access to a member, which outweighed the
@@ -279,7 +280,44 @@ def _tables(model: MultiJointRobot) -> Tables:
         receivers=schedule.receiver,
         weights=np.zeros(0) if schedule.weight is None else schedule.weight,
         target_cells=np.array(model.target_cells or (), np.int64).reshape(-1, 2),
+        initial_q=np.zeros((0, 0, 0)),
+        initial_rows=tables.sparse_rows(
+            np.zeros((0, 2), np.int64), np.zeros(0, np.int64), np.zeros(0)
+        ),
     )
+
+
+def _initial_tables(model: MultiJointRobot, given: Any) -> tuple[np.ndarray, Any]:
+    """An engine run's final tables (:attr:`EngineResult.tables`) as a run's starting tables.
+
+    Raises:
+        ValueError: Naming ``tables`` if their number, kind or shape does not fit the model.
+    """
+    given = list(given)
+    joint = model.joint_agent is not None
+    expected = 1 if joint else model.n_segments - 1
+    if len(given) != expected:
+        raise ValueError(f"tables: {len(given)} given, the model has {expected} learners")
+    n_states = model.state_encoder.n_states
+    if joint:
+        table = given[0]
+        n_acting = model.n_segments - 1
+        if not isinstance(table, JointTable) or np.shape(table.states)[1:] != (n_acting,):
+            raise ValueError(f"tables[0] must be a JointTable of {n_acting}-segment states")
+        per_word = _states_per_word(n_states)
+        words = np.zeros((len(table), 2), np.int64)
+        for m in range(n_acting):  # packed as _joint_table unpacks them
+            word, place = divmod(m, per_word)
+            words[:, 1 - word] += np.asarray(table.states[:, m], np.int64) * n_states**place
+        rows = tables.sparse_rows(
+            words, np.asarray(table.actions, np.int64), np.asarray(table.values, np.float64)
+        )
+        return np.zeros((0, 0, 0)), rows
+    shape = (n_states, N_ACTIONS)
+    for index, table in enumerate(given):
+        if isinstance(table, JointTable) or np.shape(table) != shape:
+            raise ValueError(f"tables[{index}] must be a {shape} array for this learner")
+    return np.array(given, np.float64), _tables(model).initial_rows
 
 
 def _params(model: MultiJointRobot) -> Params:
@@ -356,6 +394,8 @@ def _params(model: MultiJointRobot) -> Params:
         listed_targets=model.target_cells is not None,
         # DifferenceRewardSegment: every message a learner hears carries r − r_−i.
         credit=model.segment_class is DifferenceRewardSegment,
+        # An evaluation's targets: episode k aims at target_cells[k % len(target_cells)].
+        cycle_targets=False,
     )
 
 

@@ -2,8 +2,9 @@
 
 :meth:`Evaluation.evaluate` measures what the learners learned without changing it: it acts
 as the model's ``step()`` does but gives no feedback, and puts the episode under way and
-``model.rng`` back afterwards. An analysis method of the Mesa model only; the compiled engine
-has no counterpart.
+``model.rng`` back afterwards. Its compiled counterpart,
+:func:`~mesa_rtd_models.mjr.engine.evaluate_compiled`, returns the same frame from an engine
+run's tables.
 """
 
 from __future__ import annotations
@@ -37,8 +38,9 @@ class Evaluation:
 
         Made for any-target learning (``target="random"`` with a state that sees the target),
         and allowed for a fixed-target model too: it then shows how its policy, learned for one
-        cell, does elsewhere (``targets=[model.target]`` evaluates it on its own cell). An
-        analysis method of the Mesa model only; the compiled engine has no counterpart.
+        cell, does elsewhere (``targets=[model.target]`` evaluates it on its own cell).
+        :func:`~mesa_rtd_models.mjr.engine.evaluate_compiled` returns the same frame on the
+        compiled engine, from an engine run's tables (``distributed-q`` excepted).
 
         Each episode starts from the initial pose, and the learning agents act greedily (ε = 0,
         ties broken at random; the ``"random"`` algorithm keeps acting at random) until the tip

@@ -130,17 +130,35 @@ def test_no_held_out_cell_is_ever_a_training_target(n_segments):
 
 def test_the_study_trains_on_training_cells_and_evaluates_held_out_ones(monkeypatch):
     calls = []
-    original = MultiJointRobot.evaluate
+    original = any_target.evaluate_compiled
 
-    def spy(self, targets=None, episodes=20):
-        calls.append((set(self.target_cells), set(targets)))
-        return original(self, targets, episodes)
+    def spy(tables, targets, episodes, **params):
+        calls.append((set(params["target_cells"]), set(targets)))
+        return original(tables, targets, episodes, **params)
 
-    monkeypatch.setattr(MultiJointRobot, "evaluate", spy)
+    monkeypatch.setattr(any_target, "evaluate_compiled", spy)
     frame = run_study(**TINY | {"n_segments": [3], "checkpoint_segments": []}, processes=1)
     assert len(calls) == 2 * len(frame)
     for (training, held_out), (same, inside) in zip(calls[::2], calls[1::2], strict=True):
         assert not training & held_out and same == training and inside == training
+
+
+@pytest.mark.parametrize("algorithm", ["random", "rtd-sarsa-lambda", "jal"])
+def test_a_study_row_is_the_mesa_models_evaluation_of_the_engines_tables(algorithm):
+    """The study evaluates on the engine; a Mesa model holding the same tables agrees."""
+    params = SHORT | {"algorithm": algorithm}
+    job = any_target._Job(algorithm, tuple(sorted(params.items())), 4, 3, 40, 25)
+    row = any_target._run_job(job)
+    training, held_out = target_split(4, 3, params)
+    model = trained_model(
+        3, **params | {"n_segments": 4, "max_episodes": 40} | {"target_cells": training}
+    )
+    frame = model.evaluate(targets=held_out, episodes=25)
+    inside = model.evaluate(targets=training, episodes=25)
+    assert row["success"] == frame["Success"].mean()
+    assert row["steps"] == frame["Steps"].mean()
+    assert row["in_sample_success"] == inside["Success"].mean()
+    assert row["in_sample_steps"] == inside["Steps"].mean()
 
 
 @pytest.mark.parametrize(

@@ -78,9 +78,51 @@ def test_no_call_of_a_spliced_helper_is_left():
     assert spliced.__code__.co_filename == __file__
 
 
-def test_a_helper_called_with_other_names_is_refused():
-    with pytest.raises(ValueError, match="_accumulate must be called with the variables"):
-        splice(_wrong_names, (_accumulate,))
+def test_a_helper_called_with_other_names_reads_and_writes_those():
+    spliced = splice(_wrong_names, (_accumulate, _scaled))
+    values = np.arange(5.0)
+    assert njit(spliced)(values, np.zeros(5)) == _wrong_names(values, np.zeros(5))
+
+
+def _prefix(values, i):
+    part = 0.0
+    for k in range(i, -1, -1):  # ends at 0, whatever i
+        part += values[k]
+    return part
+
+
+def _sum_of_prefixes_spliceable(values):
+    """A caller whose loop variable is k, around a helper that loops over a k of its own."""
+    total = 0.0
+    for k in range(values.shape[0]):
+        part = _prefix(values, k)
+        total += part * (k + 1)  # reads the caller's k after the helper's loop ran
+    return total
+
+
+def test_a_helpers_own_variables_do_not_overwrite_the_callers():
+    """Before helpers' locals were renamed, the helper's k overwrote the caller's k here."""
+    spliced = splice(_sum_of_prefixes_spliceable, (_prefix,))
+    values = np.arange(1.0, 6.0)
+    expected = _sum_of_prefixes_spliceable(values)
+    assert expected == sum(sum(values[: k + 1]) * (k + 1) for k in range(5))
+    assert spliced(values) == expected
+    assert njit(spliced)(values) == expected
+    assert "part" in spliced.__code__.co_varnames  # the caller's own, assigned the result
+
+
+def _passes_an_expression(values, out):
+    _accumulate(values, out, 1 + 1)
+
+
+def _passes_one_variable_twice(values):
+    _accumulate(values, values, 0)
+
+
+@pytest.mark.parametrize("caller", [_passes_an_expression, _passes_one_variable_twice])
+def test_a_helper_called_without_one_distinct_variable_a_parameter_is_refused(caller):
+    with pytest.raises(ValueError, match="_accumulate must be called with 3 distinct variables"):
+        splice(caller, (_accumulate,))
 
 
 def test_a_helper_that_returns_early_is_refused():
