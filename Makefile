@@ -57,7 +57,7 @@ benchmark: $(STAMP)
 	$(BIN)/python benchmarks/segment_steps.py
 
 # Every generated study, from scratch, into REPRODUCTION.md: the paper's sweep (the file), then
-# the task variants, any-target learning and the torque-budget control (a section each,
+# the task variants, any-target learning, long arms and the torque-budget control (a section each,
 # batch/sections.py), then the verdicts on top (batch/summary.py).
 reproduction: $(STAMP)
 	$(BIN)/mesa-rtd sweep --config batch/paper.toml --engine compiled --processes 2 --overwrite --out out/reproduction
@@ -65,6 +65,8 @@ reproduction: $(STAMP)
 	$(BIN)/mesa-rtd sweep --config batch/variants.toml --engine compiled --processes 2 --overwrite --no-csv --out out/variants
 	$(BIN)/mesa-rtd report out/variants --out batch/variants_study --reproduction REPRODUCTION.md --section "Task variants"
 	$(BIN)/python -m mesa_rtd_batch.any_target --out batch/any_target_study --markdown REPRODUCTION.md --section "Any-target learning"
+	$(BIN)/mesa-rtd sweep --config batch/long_arms.toml --engine compiled --processes 2 --overwrite --no-csv --out out/long_arms
+	$(BIN)/mesa-rtd report out/long_arms --out batch/long_arms_study --reproduction REPRODUCTION.md --section "Beyond the paper"
 	$(BIN)/python -m mesa_rtd_batch.positive_controls --out out/positive_controls --study batch/positive_controls_study --markdown REPRODUCTION.md
 	$(BIN)/mesa-rtd sweep --config batch/torque.toml --engine compiled --processes 2 --overwrite --no-csv --out out/torque
 	$(BIN)/mesa-rtd report out/torque --out batch/torque_study --reproduction REPRODUCTION.md --section "Torque budget"
