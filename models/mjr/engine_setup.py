@@ -300,24 +300,53 @@ def _initial_tables(model: MultiJointRobot, given: Any) -> tuple[np.ndarray, Any
         raise ValueError(f"tables: {len(given)} given, the model has {expected} learners")
     n_states = model.state_encoder.n_states
     if joint:
-        table = given[0]
         n_acting = model.n_segments - 1
-        if not isinstance(table, JointTable) or np.shape(table.states)[1:] != (n_acting,):
-            raise ValueError(f"tables[0] must be a JointTable of {n_acting}-segment states")
+        states, actions, values = _joint_entries(given[0], n_acting, n_states)
         per_word = _states_per_word(n_states)
-        words = np.zeros((len(table), 2), np.int64)
+        words = np.zeros((len(actions), 2), np.int64)
         for m in range(n_acting):  # packed as _joint_table unpacks them
             word, place = divmod(m, per_word)
-            words[:, 1 - word] += np.asarray(table.states[:, m], np.int64) * n_states**place
-        rows = tables.sparse_rows(
-            words, np.asarray(table.actions, np.int64), np.asarray(table.values, np.float64)
-        )
-        return np.zeros((0, 0, 0)), rows
+            words[:, 1 - word] += states[:, m] * n_states**place
+        return np.zeros((0, 0, 0)), tables.sparse_rows(words, actions, values)
     shape = (n_states, N_ACTIONS)
+    arrays = []
     for index, table in enumerate(given):
-        if isinstance(table, JointTable) or np.shape(table) != shape:
-            raise ValueError(f"tables[{index}] must be a {shape} array for this learner")
-    return np.array(given, np.float64), _tables(model).initial_rows
+        array = _numbers(table)
+        if isinstance(table, JointTable) or array is None or array.shape != shape:
+            raise ValueError(f"tables[{index}] must be a {shape} array of numbers for this learner")
+        arrays.append(array)
+    return np.array(arrays), _tables(model).initial_rows
+
+
+def _numbers(values: Any) -> np.ndarray | None:
+    """``values`` as a float64 array, or None if they are not real numbers."""
+    try:
+        array = np.asarray(values)
+    except (TypeError, ValueError):
+        return None
+    if array.dtype.kind not in "biuf":  # bool, ints, floats: no objects, strings or complex
+        return None
+    return array.astype(np.float64)
+
+
+def _joint_entries(table: Any, n_acting: int, n_states: int) -> tuple[np.ndarray, ...]:
+    """A :class:`JointTable`'s states, actions and values, checked against the model."""
+    message = f"tables[0] must be a JointTable of {n_acting}-segment states for this learner"
+    if not isinstance(table, JointTable):
+        raise ValueError(message)
+    states, actions, values = map(_numbers, (table.states, table.actions, table.values))
+    if states is None or actions is None or values is None:
+        raise ValueError(message)
+    if states.ndim != 2 or states.shape[1] != n_acting or actions.shape != values.shape:
+        raise ValueError(message)
+    if actions.ndim != 1 or len(actions) != len(states):
+        raise ValueError(message)
+    n_joint = N_ACTIONS**n_acting
+    if states.size and (states.min() < 0 or states.max() >= n_states or np.any(states % 1)):
+        raise ValueError(f"tables[0]: every segment state must be an integer in [0, {n_states})")
+    if actions.size and (actions.min() < 0 or actions.max() >= n_joint or np.any(actions % 1)):
+        raise ValueError(f"tables[0]: every joint action must be an integer in [0, {n_joint})")
+    return states.astype(np.int64), actions.astype(np.int64), values
 
 
 def _params(model: MultiJointRobot) -> Params:

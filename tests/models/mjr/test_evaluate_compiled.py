@@ -138,3 +138,37 @@ def test_distributed_q_is_refused_by_name():
 def test_bad_arguments_are_refused_by_name(arguments, message):
     with pytest.raises((TypeError, ValueError), match=message):
         evaluate_compiled([np.zeros((72, 3))] * 2, algorithm="rtd-q", n_segments=3, **arguments)
+
+
+def _joint(states, actions, values):
+    return [JointTable(np.array(states), np.array(actions), np.array(values))]
+
+
+@pytest.mark.parametrize(
+    ("tables", "message"),
+    [
+        ([np.full((72, 3), "x"), np.zeros((72, 3))], r"tables\[0\] must be a \(72, 3\) array"),
+        ([np.zeros((72, 3)), [[1j] * 3] * 72], r"tables\[1\] must be a \(72, 3\) array"),
+        ([np.zeros((72, 3)), None], r"tables\[1\] must be a \(72, 3\) array"),
+    ],
+)
+def test_tables_that_are_not_numbers_are_refused_by_name(tables, message):
+    with pytest.raises(ValueError, match=message):
+        evaluate_compiled(tables, algorithm="rtd-q", n_segments=3)
+
+
+@pytest.mark.parametrize(
+    ("tables", "message"),
+    [
+        (_joint([[0, 72]], [0], [1.0]), r"every segment state must be an integer in \[0, 72\)"),
+        (_joint([[0, -1]], [0], [1.0]), r"every segment state must be an integer in \[0, 72\)"),
+        (_joint([[0, 1]], [9], [1.0]), r"every joint action must be an integer in \[0, 9\)"),
+        (_joint([[0, 1]], [0.5], [1.0]), r"every joint action must be an integer"),
+        (_joint([[0, 1, 2]], [0], [1.0]), r"JointTable of 2-segment states"),
+        (_joint([[0, 1]], [0, 1], [1.0, 2.0]), r"JointTable of 2-segment states"),
+        (_joint([[0, 1]], [0], ["a"]), r"JointTable of 2-segment states"),
+    ],
+)
+def test_joint_tables_that_do_not_fit_are_refused_by_name(tables, message):
+    with pytest.raises(ValueError, match=message):
+        evaluate_compiled(tables, algorithm="jal", n_segments=3)
