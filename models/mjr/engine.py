@@ -105,6 +105,8 @@ from mesa_rtd_models.mjr.engine_parts import (
     _PAIR_A,
     _PAIR_S,
     _PLAIN,
+    _SPAN_HIGH,
+    _SPAN_LOW,
     _WEIGHT,
     COMPILED_PHYSICS,
     _allocate,
@@ -126,6 +128,7 @@ from mesa_rtd_models.mjr.engine_parts import (
     _joint_learn,
     _message_py,
     _reward_without,
+    _short_span,
     _state_at,
     cell_of,
     compensated_mean,
@@ -412,12 +415,19 @@ def _episode(
                                 di[j, _LISTED + count] = marked
                                 count += 1
                                 di[j, _COUNT] = count
+                                di[j, _SPAN_LOW] = min(di[j, _SPAN_LOW], marked)
+                                di[j, _SPAN_HIGH] = max(di[j, _SPAN_HIGH], marked + 1)
                             if p.replacing:
                                 ef[j, marked] = 1.0
                             else:
                                 ef[j, marked] += 1.0
-                        for k in range(_LISTED, _LISTED + count):
-                            ef[j, di[j, k]] *= discount
+                        if _short_span(di, j):
+                            faded = ef[j, di[j, _SPAN_LOW] : di[j, _SPAN_HIGH]]
+                            for i in range(faded.shape[0]):
+                                faded[i] *= discount
+                        else:
+                            for k in range(_LISTED, _LISTED + count):
+                                ef[j, di[j, k]] *= discount
                         if p.replacing:
                             ef[j, s * N_ACTIONS + a] = 0.0
                     di[j, _PAIR_S] = s

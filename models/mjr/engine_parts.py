@@ -97,15 +97,20 @@ _JOINT_ROW = tables.JOINT_ROW
 _TRACE_KEY = tables.TRACE_KEY
 
 #: Dense learners' integers (learner, field): how many trace entries were marked since the last
-#: clear (0: none, DenseTraces' ``_any`` false), the current pair and whether there is one;
-#: from column :data:`_LISTED` on, the entries marked, each once. Every trace not listed is 0
-#: and stays 0 when faded, so a step fades and applies the listed entries only: at most one per
-#: step of the episode, where a span from the lowest to the highest covered thousands of
+#: clear (0: none, DenseTraces' ``_any`` false), the span from the lowest of them to past the
+#: highest, the current pair and whether there is one; from column :data:`_LISTED` on, the
+#: entries marked, each once. Every trace outside them is 0 and stays 0 when faded, so a step
+#: fades and applies either the span or the list (:func:`_short_span`), the same numbers: the
+#: span's contiguous walk is the faster on a small table (link orientation: 216 entries), the
+#: list (at most one entry a step) on a large one, where the span covered thousands of
 #: target-relative states. Their Q-tables are q (learner, state, action) and the traces ef
 #: (learner, state·N_ACTIONS + action).
-_DENSE_FIELDS = ("count", "pair_s", "pair_a", "has_pair")
-_COUNT, _PAIR_S, _PAIR_A, _HAS_PAIR = range(len(_DENSE_FIELDS))
+_DENSE_FIELDS = ("count", "span_low", "span_high", "pair_s", "pair_a", "has_pair")
+_COUNT, _SPAN_LOW, _SPAN_HIGH, _PAIR_S, _PAIR_A, _HAS_PAIR = range(len(_DENSE_FIELDS))
 _LISTED = len(_DENSE_FIELDS)
+#: The span is walked while it is at most this many times as long as the list (a contiguous
+#: walk costs a fraction of an indexed one).
+_SPAN_FACTOR = 4
 #: Every learner's step accumulators (TDLearner._reset_step) and its value range
 #: [low − slack, high + slack] (the tables' initial value is 0.0), as (learner, field).
 _STEP_FIELDS = ("value", "has", "rate", "current", "trace", "abs", "weight", "low", "high", "slack")
@@ -362,11 +367,17 @@ def _dense_learn(q, qf, ef, di, acc, j):
     low = acc[j, _LOW] - acc[j, _SLACK]
     high = acc[j, _HIGH] + acc[j, _SLACK]
     if trace_step != 0.0:
-        # Spliced into _feed_back's loop over k: its locals are the caller's, so not k.
-        for listing in range(_LISTED, _LISTED + di[j, _COUNT]):
-            cell = di[j, listing]
-            qf[j, cell], hit = clamp(qf[j, cell] + trace_step * ef[j, cell], low, high)
-            guarded |= hit
+        if _short_span(di, j):
+            values = qf[j, di[j, _SPAN_LOW] : di[j, _SPAN_HIGH]]
+            eligible = ef[j, di[j, _SPAN_LOW] : di[j, _SPAN_HIGH]]
+            for i in range(values.shape[0]):
+                values[i], hit = clamp(values[i] + trace_step * eligible[i], low, high)
+                guarded |= hit
+        else:
+            for listing in range(_LISTED, _LISTED + di[j, _COUNT]):
+                cell = di[j, listing]
+                qf[j, cell], hit = clamp(qf[j, cell] + trace_step * ef[j, cell], low, high)
+                guarded |= hit
     q[j, s, a], hit = clamp(q[j, s, a] + current_step, low, high)
     guarded |= hit
     return acc[j, _ABS] / acc[j, _WEIGHT], guarded
@@ -405,11 +416,22 @@ def _deferred_joint(p, after, share, rows, traces, acc, pair, n_joint, alpha, ep
 
 # ---------------------------------------------------------------- an episode's start and end
 @njit(cache=True, inline="always")
+def _short_span(di, j):
+    """Whether dense learner ``j``'s traces are walked over their span rather than their list."""
+    return di[j, _SPAN_HIGH] - di[j, _SPAN_LOW] <= _SPAN_FACTOR * di[j, _COUNT]
+
+
+@njit(cache=True, inline="always")
 def _clear_traces(ef, di, j):
-    """``DenseTraces.clear`` of dense learner ``j``: its listed entries back to 0, none listed."""
-    for k in range(_LISTED, _LISTED + di[j, _COUNT]):
-        ef[j, di[j, k]] = 0.0
+    """``DenseTraces.clear`` of dense learner ``j``: its marked entries back to 0, none marked."""
+    if _short_span(di, j):
+        ef[j, di[j, _SPAN_LOW] : di[j, _SPAN_HIGH]] = 0.0
+    else:
+        for k in range(_LISTED, _LISTED + di[j, _COUNT]):
+            ef[j, di[j, k]] = 0.0
     di[j, _COUNT] = 0
+    di[j, _SPAN_LOW] = ef.shape[1]
+    di[j, _SPAN_HIGH] = 0
 
 
 @njit(cache=True, inline="always")
@@ -469,6 +491,7 @@ def _allocate(p, n_segments, joint, extended):
     # An episode marks at most one entry a step (the pair before the step's), each listed once.
     listed = min(n_cells, p.max_episode_steps + 1)
     di = np.zeros((n_dense, _LISTED + listed), np.int64)
+    di[:, _SPAN_LOW] = n_cells
     acc = np.zeros((1 if joint else n_acting, len(_STEP_FIELDS)))
     if p.initial_value != 0.0:
         q[:] = p.initial_value

@@ -283,3 +283,15 @@ def test_deadlock_test_is_one_function_in_both_engines_at_the_boundary():
         compensated_differs += sum(x for x, _ in trail) != plain_x
     # CPython's sum() gives another mean often enough that a switch back to it is caught.
     assert compensated_differs > 20
+
+
+@pytest.mark.parametrize("traces", ["accumulating", "replacing"])
+@pytest.mark.parametrize("state_encoder", ["target-relative", "pose"])
+@pytest.mark.parametrize("rule", ["sarsa-lambda", "watkins-q-lambda", "peng-q-lambda"])
+def test_traces_over_a_large_table_equal_the_model(rule, state_encoder, traces):
+    """Thousands of states: an episode's marked entries are a few among a wide span, so the
+    engine fades and applies them by their list, not their span (``_short_span``)."""
+    assert_equal_runs(
+        7, n_segments=5, algorithm=f"rtd-{rule}", state_encoder=state_encoder, traces=traces,
+        target="random", max_episodes=25, max_episode_steps=150,
+    )  # fmt: skip
