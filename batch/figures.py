@@ -70,6 +70,16 @@ def with_variants(frame: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
     is the value of every other swept parameter (``""`` when there is one task). Figures draw a
     row of panels per task, so their legends name learners only.
     """
+    if "run" in frame and frame["run"].duplicated().any():
+        # Rows per episode: a run's parameters, so its labels, are those of its first row. Each
+        # run is labelled once (31,200 runs, not 9.36 million rows, in the task variants).
+        codes, _ = pd.factorize(frame["run"])
+        labelled = with_variants(frame.iloc[np.unique(codes, return_index=True)[1]], runs)
+        frame = frame.copy()
+        for name in ("variant", "task"):
+            labels = labelled[name]
+            frame[name] = pd.Series(labels.to_numpy()[codes], frame.index, labels.dtype)
+        return frame
     frame = frame.copy()
     frame["variant"] = frame["algorithm"].astype(str)
     tasks = []
@@ -197,7 +207,7 @@ def rtd_error_per_episode(frame: pd.DataFrame) -> Figure:
     rows = -(-len(cells) // pairs)
     figure = Figure(figsize=(4.4 * 2 * pairs, 3.4 * rows), layout="constrained")
     axes = figure.subplots(rows, 2 * pairs, squeeze=False, sharex=True)
-    learning = frame[frame["algorithm"].astype(str).map(_learns)]
+    learning = frame[_map_distinct(frame["algorithm"], lambda name: _learns(str(name)))]
     learning = learning[learning["MeanRTDError"].notna()]
     banded = True
     for index, (task, n) in enumerate(cells):
