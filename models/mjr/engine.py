@@ -771,7 +771,8 @@ def evaluate_compiled(
             action is the stored policy, which the tables do not hold).
     """
     episodes = check_int("episodes", episodes, low=1, high=MAX_INT64)
-    model = MultiJointRobot(rng=0, **model_params)
+    # The training's seed, if given, changes nothing here: evaluate draws from its own generator.
+    model = MultiJointRobot(**{"rng": 0} | model_params)
     _check_supported(model_params, model)
     p = _params(model)
     if p.update == _DISTRIBUTED:

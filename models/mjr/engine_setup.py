@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numbers
 from collections import namedtuple
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -293,6 +293,8 @@ def _initial_tables(model: MultiJointRobot, given: Any) -> tuple[np.ndarray, Any
     Raises:
         ValueError: Naming ``tables`` if their number, kind or shape does not fit the model.
     """
+    if isinstance(given, (str, bytes, Mapping)) or not isinstance(given, Iterable):
+        raise ValueError(f"tables must be a list of tables, one per learner, got {given!r:.80}")
     given = list(given)
     joint = model.joint_agent is not None
     expected = 1 if joint else model.n_segments - 1

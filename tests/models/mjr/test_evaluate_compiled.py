@@ -172,3 +172,16 @@ def test_tables_that_are_not_numbers_are_refused_by_name(tables, message):
 def test_joint_tables_that_do_not_fit_are_refused_by_name(tables, message):
     with pytest.raises(ValueError, match=message):
         evaluate_compiled(tables, algorithm="jal", n_segments=3)
+
+
+@pytest.mark.parametrize("tables", [None, 5, "ab", {0: 1}])
+def test_tables_that_are_not_a_list_are_refused_by_name(tables):
+    with pytest.raises(ValueError, match=r"tables must be a list of tables, one per learner"):
+        evaluate_compiled(tables, algorithm="rtd-q", n_segments=3)
+
+
+def test_the_trainings_seed_may_be_among_the_parameters_and_changes_nothing():
+    params = ANY_TARGET | {"algorithm": "rtd-q", "n_segments": 3}
+    tables = run_compiled(4, **params).tables
+    plain = evaluate_compiled(tables, episodes=10, **params)
+    pd.testing.assert_frame_equal(plain, evaluate_compiled(tables, episodes=10, rng=4, **params))
