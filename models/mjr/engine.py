@@ -747,7 +747,8 @@ def evaluate_compiled(
 ) -> pd.DataFrame:
     """:meth:`~mesa_rtd_models.mjr.model.MultiJointRobot.evaluate`, compiled.
 
-    Greedy episodes from ``tables`` (a run's final Q-tables, :attr:`EngineResult.tables`) on
+    Greedy episodes from ``tables`` (a run's final Q-tables,
+    :attr:`~mesa_rtd_models.mjr.engine_setup.EngineResult.tables`) on
     the ``targets`` cells: the frame the Mesa model's ``evaluate(targets, episodes)`` returns
     when its learners hold those tables, exactly (the same draws from the same generator,
     seeded from :data:`~mesa_rtd_models.mjr.evaluation.EVALUATION_SEED`). It is the training
@@ -757,7 +758,8 @@ def evaluate_compiled(
 
     Args:
         tables: One ``(n_states, 3)`` array per learner, root first, or one
-            :class:`JointTable` for ``jal`` (``random``'s are not read, but checked).
+            :class:`~mesa_rtd_models.mjr.engine_setup.JointTable` for ``jal`` (``random``'s are
+            not read, but checked).
         targets: As ``evaluate`` takes them (``None``: its seeded draw of ``episodes`` cells).
         episodes: How many episodes (≥ 1).
         **model_params: The parameters the tables were trained with.

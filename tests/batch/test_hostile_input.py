@@ -191,8 +191,10 @@ def test_a_name_that_is_not_utf8_is_refused_up_front(argv, flag, capsys, monkeyp
 
 # Runs of a few tenths of a second on the Mesa model (compiled ones take milliseconds): the
 # signal comes while runs are still going, not after the last.
-SMALL = ["--algorithms", "rtd-q", "jal", "--segments", "3", "4", "--seeds", "2"]
-SMALL += ["--episodes", "300", "--engine", "mesa", "--quiet"]
+#: Enough runs that the sweep is still going when a test stops it, or kills a worker, after the
+#: first is stored.
+LONG = ["--algorithms", "rtd-q", "--segments", "3", "4", "--seeds", "10", "--episodes", "300"]
+LONG += ["--engine", "mesa", "--quiet"]
 
 
 def cli(*args):
@@ -238,28 +240,24 @@ def _resumed_equals(out, reference):
 def test_an_interrupted_sweep_says_one_line_and_resumes(tmp_path, sent, code, reference_sweep):
     out = tmp_path / "stopped"
     # As a terminal's Ctrl-C reaches every process of the job; a pool whose worker died hung.
+    # LONG: with 8 short runs, a loaded machine once let the last finish before the signal.
     returncode, err = _stop_after_the_first_run(
-        SMALL, out, lambda pid: os.killpg(pid, sent), timeout=60
+        LONG, out, lambda pid: os.killpg(pid, sent), timeout=60
     )
     assert returncode == code, err
     assert len(err.splitlines()) <= 2, err
     assert "Traceback" not in err and "leaked" not in err
     stored = len(list(out.glob("runs/run-*.parquet")))
-    if stored < 8:  # the signal came before the last run: resumable, says so
-        assert f"interrupted; {stored} of 8 runs stored; finish with --resume --out {out}" in err
-    # the same sweep uninterrupted, built once for both signals
-    _resumed_equals(out, reference_sweep(*SMALL))
+    if stored < 20:  # the signal came before the last run: resumable, says so
+        assert f"interrupted; {stored} of 20 runs stored; finish with --resume --out {out}" in err
+    # the same sweep uninterrupted, built once for these tests
+    _resumed_equals(out, reference_sweep(*LONG))
 
 
 def _pool_workers(pid):
     """The pool's worker processes among ``pid``'s children (not its resource tracker)."""
     children = (Path("/proc") / str(pid) / "task" / str(pid) / "children").read_text().split()
     return [int(c) for c in children if b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes()]
-
-
-#: Enough runs that the sweep is still going when the test kills a worker after the first.
-LONG = ["--algorithms", "rtd-q", "--segments", "3", "4", "--seeds", "10", "--episodes", "300"]
-LONG += ["--engine", "mesa", "--quiet"]
 
 
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="reads children from /proc")
