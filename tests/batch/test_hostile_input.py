@@ -201,10 +201,20 @@ def cli(*args):
     return [sys.executable, "-m", "mesa_rtd_batch.cli", *args]
 
 
+#: ``mesa-rtd`` started as a terminal starts it, Ctrl-C not ignored: a process that starts with
+#: SIGINT ignored keeps ignoring it (Python then installs no handler), and the suite's worker
+#: that runs these tests was once seen to have it ignored (a sweep stopped by Ctrl-C finished).
+_AS_FROM_A_TERMINAL = (
+    "import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "sys.argv[0] = 'mesa-rtd'; runpy.run_module('mesa_rtd_batch.cli', run_name='__main__')"
+)
+
+
 def _stop_after_the_first_run(args, out, stop, timeout):
     """Run ``mesa-rtd sweep *args`` until it stores a run, ``stop(pid)``; (exit code, stderr)."""
+    command = [sys.executable, "-c", _AS_FROM_A_TERMINAL, "sweep", *args]
     process = subprocess.Popen(
-        cli("sweep", *args, "--processes", "2", "--out", str(out)),
+        [*command, "--processes", "2", "--out", str(out)],
         cwd=REPO_ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
