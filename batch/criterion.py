@@ -41,6 +41,82 @@ MAX_ENUMERATED = 20_000_000
 SAMPLES = 400_000
 
 
+#: :func:`fewest_steps` of the shipped studies' tasks, as the search finds them:
+#: (n_segments, cell_size, grid_size) → (steps, angles, exact). The search takes 10 s over
+#: n = 3…12, a tenth of a report; ``tests/batch/test_criterion.py`` runs it again for every
+#: entry, so an entry the arm's geometry no longer gives fails there.
+FOUND: dict[tuple[int, float | None, int | None], tuple[int, tuple[int, ...], bool]] = {
+    (2, 0.5, None): (6, (-6,), True),
+    (3, 0.5, None): (19, (-19, 19), True),
+    (4, 0.5, None): (12, (2, -11, -12), True),
+    (5, 0.5, None): (9, (3, -7, -9, -9), True),
+    (6, 0.5, None): (7, (4, -6, -7, -7, -7), True),
+    (7, 0.5, None): (6, (3, -3, -6, -6, -6, -6), True),
+    (8, 0.5, None): (5, (4, -3, -5, -5, -5, -5, -5), True),
+    (9, 0.5, None): (5, (5, -4, -4, -3, -5, -5, -4, -2), False),
+    (10, 0.5, None): (5, (5, -3, -2, -5, -3, -5, -4, -3, -4), False),
+    (11, 0.5, None): (5, (3, 0, 0, -5, -5, -5, -5, -1, -3, -3), False),
+    (12, 0.5, None): (4, (2, -1, 1, -4, -2, -4, -4, -3, -4, -3, -4), False),
+    (15, 0.5, None): (4, (0, 0, 0, 3, -2, -3, -3, -4, -4, -2, -4, -2, -4, 2), False),
+    (20, 0.5, None): (
+        3,
+        (3, 2, -3, -1, -1, -2, -3, -2, 0, -1, -3, 2, -3, -3, -3, -3, -2, 0, -3),
+        False,
+    ),
+    (25, 0.5, None): (
+        3,
+        (3, 3, -2, 3, -1, -3, -3, -3, -2, 0, -1, -3, -2, -3, -3, 0, -1, 1, -2, -1, 3, -1, 0, -3),
+        False,
+    ),
+    (30, 0.5, None): (
+        3,
+        (
+            2,
+            -1,
+            0,
+            0,
+            -3,
+            -2,
+            3,
+            3,
+            -1,
+            -2,
+            2,
+            -1,
+            -3,
+            -2,
+            -2,
+            -2,
+            -3,
+            -3,
+            0,
+            0,
+            -2,
+            0,
+            -2,
+            1,
+            -3,
+            -3,
+            1,
+            0,
+            -3,
+        ),
+        False,
+    ),
+    (2, None, 20): (9, (-9,), True),
+    (3, None, 20): (17, (-17, 17), True),
+    (4, None, 20): (10, (-1, -8, -10), True),
+    (5, None, 20): (8, (0, -4, -8, -8), True),
+    (6, None, 20): (6, (3, -6, -5, -6, -6), True),
+    (7, None, 20): (6, (-1, 3, -6, -6, -6, -6), True),
+    (8, None, 20): (4, (-2, 1, -4, -4, -3, -4, -4), True),
+    (9, None, 20): (4, (0, -1, -2, -4, -4, -4, -3, 0), False),
+    (10, None, 20): (4, (3, -3, -3, -4, -3, -2, -2, -4, -3), False),
+    (11, None, 20): (3, (1, 0, -3, -3, -3, -3, -1, -3, -3, -1), False),
+    (12, None, 20): (3, (2, -1, -3, -1, -3, -3, -3, -1, -3, -2, -3), False),
+}
+
+
 @dataclass(frozen=True)
 class Shortest:
     """The fewest steps from the start pose to the target cell, and a pose that takes them.
@@ -104,9 +180,9 @@ def _box(arm: MultiJointRobot, t: int, start: np.ndarray, rng: np.random.Generat
     span = np.arange(-t, t + 1)
     if (2 * t + 1) ** acting <= MAX_ENUMERATED:
         # Chunks over the first joint keep the arrays small.
-        rest = np.array(list(itertools.product(span, repeat=acting - 1)), np.int64).reshape(
-            -1, acting - 1
-        )
+        combinations = list(itertools.product(span, repeat=acting - 1))
+        # (one row of no columns for a single acting joint: reshape(-1, 0) is ambiguous)
+        rest = np.array(combinations, np.int64).reshape(len(combinations), acting - 1)
         for first in span:
             angles = np.column_stack([np.full(rest.shape[0], first), rest]) + start
             hits = _hits(arm, angles)
@@ -129,6 +205,16 @@ def fewest_steps(
         cell_size: The target cell's side (``None``: ``grid_size`` cells per side).
         grid_size: Cells per side where ``cell_size`` is ``None``.
     """
+    key = (n_segments, cell_size, None if cell_size is not None else grid_size)
+    if key in FOUND:
+        return Shortest(*FOUND[key])
+    return search_fewest_steps(*key)
+
+
+def search_fewest_steps(
+    n_segments: int, cell_size: float | None = None, grid_size: int | None = 20
+) -> Shortest:
+    """:func:`fewest_steps` by the search, box by box, whether or not :data:`FOUND` holds it."""
     arm = _geometry(n_segments, cell_size, grid_size)
     rng = np.random.default_rng(24)
     start = np.zeros(n_segments - 1, np.int64)
@@ -211,4 +297,4 @@ def step_bound(
     return float(min(math.ceil(np.percentile(windows, 95) * 10) / 10, max_episode_steps))
 
 
-__all__ = ["HALF_TURN", "Shortest", "fewest_steps", "step_bound"]
+__all__ = ["FOUND", "HALF_TURN", "Shortest", "fewest_steps", "search_fewest_steps", "step_bound"]

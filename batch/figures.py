@@ -75,10 +75,13 @@ def with_variants(frame: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
         # run is labelled once (31,200 runs, not 9.36 million rows, in the task variants).
         codes, _ = pd.factorize(frame["run"])
         labelled = with_variants(frame.iloc[np.unique(codes, return_index=True)[1]], runs)
-        frame = frame.copy()
+        # A shallow copy (copy-on-write: the caller's frame keeps its columns), and the labels
+        # taken by code as they are stored: copying 9.36 million rows, and converting their
+        # labels into strings one by one, took 6 s of the report.
+        frame = frame.copy(deep=False)
         for name in ("variant", "task"):
-            labels = labelled[name]
-            frame[name] = pd.Series(labels.to_numpy()[codes], frame.index, labels.dtype)
+            labels = labelled[name].array
+            frame[name] = pd.Series(labels.take(codes), frame.index)
         return frame
     frame = frame.copy()
     frame["variant"] = frame["algorithm"].astype(str)
@@ -207,6 +210,10 @@ def rtd_error_per_episode(frame: pd.DataFrame) -> Figure:
     rows = -(-len(cells) // pairs)
     figure = Figure(figsize=(4.4 * 2 * pairs, 3.4 * rows), layout="constrained")
     axes = figure.subplots(rows, 2 * pairs, squeeze=False, sharex=True)
+    # Only the columns drawn: taking every column of millions of rows cost seconds.
+    used = ["run", "Episode", "algorithm", "n_segments", "variant", "Steps", "MeanRTDError"]
+    used += [name for name in ("task", "max_influence_distance") if name in frame]
+    frame = frame[used]
     learning = frame[_map_distinct(frame["algorithm"], lambda name: _learns(str(name)))]
     learning = learning[learning["MeanRTDError"].notna()]
     banded = True

@@ -9,7 +9,6 @@ place and so that every finished run can be stored at once, whichever executor
 from __future__ import annotations
 
 import importlib
-import io
 import itertools
 import json
 import sys
@@ -22,6 +21,7 @@ from typing import Any
 
 import mesa
 import pandas as pd
+import pyarrow as pa
 from tqdm.auto import tqdm
 from tqdm.std import TqdmExperimentalWarning
 from tqdm.std import tqdm as console_tqdm
@@ -29,7 +29,7 @@ from tqdm.std import tqdm as console_tqdm
 from mesa_rtd.validation import check_choice, check_int
 from mesa_rtd_batch.executors import Executor, LocalProcesses, WorkerLostError
 from mesa_rtd_batch.protocol import DEFAULT_MODEL, load_model
-from mesa_rtd_batch.store import OutputError, SweepFolder
+from mesa_rtd_batch.store import OutputError, SweepFolder, encode_run
 from mesa_rtd_batch.sweep import RunSpec, Sweep, load_plugins
 
 #: Engines a sweep can run on: the Mesa model itself, or the compiled engine that gives the same
@@ -73,6 +73,14 @@ def execute_run(
         plugins: The sweep's plugin modules (:attr:`Sweep.plugins`), imported first: a worker
             process (spawned, or on a cluster) does not inherit what the parent registered.
     """
+    identity, episodes = _run_parts(spec, engine, plugins)
+    return spec.run, _frame(identity, episodes)
+
+
+def _run_parts(
+    spec: RunSpec, engine: str, plugins: Sequence[str]
+) -> tuple[dict[str, Any], pd.DataFrame]:
+    """One run's identity (run, algorithm, size, seed, swept parameters) and its episodes' rows."""
     load_plugins(plugins)
     model = load_model(spec.model)
     size = model.sweep_size
@@ -92,6 +100,7 @@ def execute_run(
             display_progress=False,
         )
         episodes = pd.DataFrame(rows)[list(model.episode_reporters)]
+    episodes = episodes.reset_index(drop=True)
     swept = [name for name in spec.parameters if name not in ("algorithm", size, "max_episodes")]
     identity = {
         "run": spec.run,
@@ -100,34 +109,35 @@ def execute_run(
         "seed": spec.seed,
         **{name: _column_value(spec.parameters[name]) for name in swept},
     }
+    if spec.model == DEFAULT_MODEL:
+        # Only where a column is not bool already (the compiled engine's are).
+        flags = {name: bool for name in ("Success", "Deadlock") if episodes[name].dtype != bool}
+        episodes = episodes.astype(flags) if flags else episodes
+    return identity, episodes
+
+
+def _frame(identity: dict[str, Any], episodes: pd.DataFrame) -> pd.DataFrame:
+    """The rows: each identity value repeated, then the episodes' columns."""
     frame = pd.DataFrame({name: [value] * len(episodes) for name, value in identity.items()})
-    frame = pd.concat([frame, episodes.reset_index(drop=True)], axis=1)
-    if spec.model != DEFAULT_MODEL:
-        return spec.run, frame
-    # Only where a column is not bool already (the compiled engine's are): astype copies the
-    # whole frame, a tenth of the worker's time per run beside the engine's.
-    flags = {name: bool for name in ("Success", "Deadlock") if frame[name].dtype != bool}
-    return spec.run, frame.astype(flags) if flags else frame
+    return pd.concat([frame, episodes], axis=1)
 
 
 def _stored_run(
     spec: RunSpec, engine: str = "mesa", plugins: Sequence[str] = ()
 ) -> tuple[int, bytes | pd.DataFrame]:
-    """:func:`execute_run`, with its rows encoded as the Parquet file the sweep's folder stores.
+    """:func:`execute_run`, with its rows encoded as the file the sweep's folder stores.
 
     Encoding in the worker leaves the sweep's own process only the file to write: there, one
     encoding per run held the lock that the pool's threads need to hand out runs and take in
     results, and the workers waited (164% of 2 cores busy on the task variants). Should the
-    encoding fail, the rows are returned as they are, and storing them names the run's file
+    encoding fail, the rows are returned as a frame, and storing them names the run's file
     and the reason.
     """
-    number, frame = execute_run(spec, engine=engine, plugins=plugins)
-    buffer = io.BytesIO()
+    identity, episodes = _run_parts(spec, engine, plugins)
     try:
-        frame.to_parquet(buffer, index=False)
-    except OSError:
-        return number, frame
-    return number, buffer.getvalue()
+        return spec.run, encode_run(identity, episodes)
+    except (TypeError, ValueError, pa.ArrowException):
+        return spec.run, _frame(identity, episodes)
 
 
 def _column_value(value: Any) -> Any:

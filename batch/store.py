@@ -3,11 +3,15 @@
 Holds :class:`SweepFolder` and :func:`load`. Layout of a folder::
 
     sweep.json          the sweep's definition (written first) and, at the end, its figures
-    runs/run-000042.parquet   one file per finished run, written atomically as it finishes
+    runs/run-000042.arrow     one file per finished run (Arrow IPC), written atomically
     results.parquet     all rows, one per run × episode (written at the end)
     results.csv         the same as CSV (unless ``--no-csv``)
 
-The folder itself is locked (flock) while a sweep writes into it.
+The folder itself is locked (flock) while a sweep writes into it. A run's file is Arrow IPC,
+uncompressed: a worker encodes it in under a millisecond and the sweep reads 31,200 of them back
+in seconds, where Parquet took a minute to read (its per-file cost); it is about 2.5 times as
+large, and ``results.parquet`` is the compact copy. Run files stored as Parquet by an earlier
+mesa-rtd are read as well, so such a sweep can still be resumed.
 
 Every file is written under a temporary name and renamed into place, so a sweep killed at any
 moment leaves only whole files; ``resume`` then runs just the runs without one.
@@ -28,8 +32,10 @@ from pathlib import Path
 from typing import Any
 
 import mesa
+import numpy as np
 import pandas as pd
 import pyarrow as pa
+import pyarrow.ipc as ipc
 import pyarrow.parquet as pq
 
 from mesa_rtd import __version__
@@ -38,29 +44,62 @@ from mesa_rtd_batch.sweep import Sweep
 RESULT_FILES = ("results.parquet", "results.csv")
 #: What a sweep writes into ``runs/``, and its temporaries there; ``--overwrite`` deletes
 #: nothing else.
-RUN_FILE = re.compile(r"run-(\d{6,})\.parquet")
-RUN_TEMPORARY = re.compile(r"\.run-\d{6,}\.parquet\..+\.tmp")
+RUN_FILE = re.compile(r"run-(\d{6,})\.(?:arrow|parquet)")
+RUN_TEMPORARY = re.compile(r"\.run-\d{6,}\.(?:arrow|parquet)\..+\.tmp")
+
+
+def encode_run(identity: dict[str, Any], episodes: pd.DataFrame) -> bytes:
+    """One run's rows as the file a sweep's folder stores: ``identity``'s values, then the rows.
+
+    The same rows as ``pd.concat`` of the identity columns (each value repeated) and
+    ``episodes`` give, built as Arrow columns directly: a pandas frame per run and its
+    conversion took 5 ms of a worker's 40 on the task variants, this well under one.
+
+    Args:
+        identity: The run's columns that hold one value (run, algorithm, parameters, …).
+        episodes: Its rows, one per episode.
+
+    Raises:
+        TypeError, ValueError: If a value has no Arrow column (an ``ArrowException``).
+    """
+    first = np.zeros(len(episodes), dtype=np.int64)
+    columns = {name: pa.array([value]).take(first) for name, value in identity.items()}
+    for name in episodes.columns:
+        column = episodes[name]
+        # Numbers and flags straight from their arrays; anything else as pandas converts it.
+        numeric = column.dtype.kind in "biuf"
+        columns[name] = pa.array(column.to_numpy()) if numeric else pa.Array.from_pandas(column)
+    return _ipc_bytes(pa.table(columns))
+
+
+def _ipc_bytes(table: pa.Table) -> bytes:
+    sink = pa.BufferOutputStream()
+    with ipc.new_file(sink, table.schema) as writer:
+        writer.write_table(table)
+    return sink.getvalue().to_pybytes()
+
+
+def _read_run(path: Path) -> pa.Table:
+    """A stored run's table, from its Arrow file (or the Parquet file of an earlier mesa-rtd)."""
+    if path.suffix == ".parquet":
+        return pq.read_table(path)
+    with pa.OSFile(str(path)) as source:
+        return ipc.open_file(source).read_all()
 
 
 def _read_by_schema(paths: list[Path]) -> list[pd.DataFrame]:
-    """The runs' rows, one frame per schema: one ``pyarrow.dataset`` read per group of files.
+    """The runs' rows, one frame per schema: the tables of one schema concatenated at once.
 
-    One ``pd.read_parquet`` per run took 186 s for the 31,200 runs of the task variants. Runs
-    differ in schema (a parameter that is None in one run is a null column there, an integer
-    in another), and one dataset over all of them refuses the cast or, with a unified schema,
-    makes the column float instead of the objects ``pd.concat`` makes: so each group of files
-    of one schema is read at once, and the groups are concatenated as the files were.
+    Runs differ in schema (a parameter that is None in one run is a null column there, an
+    integer in another), and one table over all of them refuses the cast or, with a unified
+    schema, makes the column float instead of the objects ``pd.concat`` makes: so each group of
+    one schema is converted at once, and the groups are concatenated as the files were.
     """
-    import pyarrow.dataset as ds
-
-    groups: dict[pa.Schema, list[str]] = {}
+    groups: dict[pa.Schema, list[pa.Table]] = {}
     for path in paths:
-        schema = pq.read_schema(path)
-        groups.setdefault(schema, []).append(str(path))
-    return [
-        ds.dataset(files, schema=schema, format="parquet").to_table().to_pandas()
-        for schema, files in groups.items()
-    ]
+        table = _read_run(path)
+        groups.setdefault(table.schema, []).append(table)
+    return [pa.concat_tables(tables).to_pandas() for tables in groups.values()]
 
 
 class OutputError(OSError):
@@ -321,7 +360,7 @@ class SweepFolder:
     def _check_stored(self) -> None:
         """Refuse a stored run file that is not the run its name gives, of this sweep.
 
-        Only the identity columns (and ``Episode``) are read, so checking a large folder
+        Only the identity columns (and ``Episode``) are compared, so checking a large folder
         costs little beside running it.
 
         Raises:
@@ -330,14 +369,19 @@ class SweepFolder:
         """
         if not self.runs_dir.is_dir():
             return
-        for run in sorted(self.done()):
-            problem = self._stored_problem(run)
+        for run, paths in sorted(self._stored().items()):
+            if len(paths) > 1:
+                raise ValueError(
+                    f"{self.runs_dir}: run {run} is stored twice ({paths[0].name} and "
+                    f"{paths[1].name}); delete one and resume"
+                )
+            problem = self._stored_problem(run, paths[0])
             if problem:
                 again = " to run it again" if run < self.sweep.n_runs else ""
-                raise ValueError(f"{self.run_path(run)}: {problem}; delete it and resume{again}")
+                raise ValueError(f"{paths[0]}: {problem}; delete it and resume{again}")
 
-    def _stored_problem(self, run: int) -> str:
-        """What is wrong with the stored file of ``run`` ("" if nothing)."""
+    def _stored_problem(self, run: int, path: Path) -> str:
+        """What is wrong with ``path``, the stored file of ``run`` ("" if nothing)."""
         sweep = self.sweep
         if run >= sweep.n_runs:
             return f"run {run} is outside this sweep's {sweep.n_runs} runs (0…{sweep.n_runs - 1})"
@@ -349,15 +393,13 @@ class SweepFolder:
             "seed": spec.seed,
             **{name: spec.parameters[name] for name in sweep.parameters},
         }
-        path = self.run_path(run)
         try:
-            columns = pq.read_schema(path).names
-            missing = [name for name in (*expected, "Episode") if name not in columns]
-            if missing:
-                return f"this stored run lacks the columns {', '.join(missing)}"
-            table = pq.read_table(path, columns=[*expected, "Episode"])
+            table = _read_run(path)
         except (OSError, ValueError, pa.ArrowException) as error:
             return f"cannot read this stored run ({' '.join(str(error).split())})"
+        missing = [name for name in (*expected, "Episode") if name not in table.column_names]
+        if missing:
+            return f"this stored run lacks the columns {', '.join(missing)}"
         for name, value in expected.items():
             held = table.column(name).to_pylist()
             want = _comparable(value)
@@ -374,24 +416,37 @@ class SweepFolder:
         return ""
 
     def run_path(self, run: int) -> Path:
-        """File of one run's rows."""
-        return self.runs_dir / f"run-{run:06d}.parquet"
+        """File a run's rows are stored in."""
+        return self.runs_dir / f"run-{run:06d}.arrow"
+
+    def _stored(self) -> dict[int, list[Path]]:
+        """The stored runs' files, by run (more than one: stored twice, in both formats)."""
+        stored: dict[int, list[Path]] = {}
+        for path in sorted(self.runs_dir.iterdir()):
+            match = RUN_FILE.fullmatch(path.name)
+            if match:
+                stored.setdefault(int(match.group(1)), []).append(path)
+        return stored
 
     def done(self) -> set[int]:
         """Numbers of the runs already stored."""
-        found = (RUN_FILE.fullmatch(p.name) for p in self.runs_dir.iterdir())
-        return {int(match.group(1)) for match in found if match}
+        return set(self._stored())
 
     def write_run(self, run: int, rows: pd.DataFrame) -> None:
         """Store one finished run durably.
 
         Raises:
-            OutputError: If it cannot be written.
+            OutputError: If it cannot be written, or its rows have no Arrow columns.
         """
-        atomic_write(self.run_path(run), lambda p: rows.to_parquet(p, index=False))
+        try:
+            data = _ipc_bytes(pa.Table.from_pandas(rows, preserve_index=False))
+        except (TypeError, ValueError, pa.ArrowException) as error:
+            reason = " ".join(str(error).split())
+            raise OutputError(f"cannot write {self.run_path(run)} ({reason})") from error
+        self.write_run_file(run, data)
 
     def write_run_file(self, run: int, data: bytes) -> None:
-        """Store one finished run durably, already encoded as its Parquet file.
+        """Store one finished run durably, already encoded by :func:`encode_run`.
 
         Raises:
             OutputError: If it cannot be written.
@@ -404,7 +459,7 @@ class SweepFolder:
         Raises:
             ValueError: Naming a stored run file that cannot be read.
         """
-        paths = [self.run_path(run) for run in sorted(self.done())]
+        paths = [files[0] for _, files in sorted(self._stored().items())]
         try:
             frames = _read_by_schema(paths)
         except (OSError, ValueError, pa.ArrowException):
@@ -413,8 +468,8 @@ class SweepFolder:
             frames = []
             for path in paths:
                 try:
-                    frames.append(pd.read_parquet(path))
-                except (OSError, ValueError) as error:
+                    frames.append(_read_run(path).to_pandas())
+                except (OSError, ValueError, pa.ArrowException) as error:
                     raise ValueError(
                         f"{path}: cannot read this stored run ({error}); delete it and resume "
                         "to run it again"

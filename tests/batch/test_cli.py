@@ -282,7 +282,7 @@ def test_processes_are_capped_at_the_runs_to_do(tmp_path, capsys, monkeypatch):
     assert started == [2]
     assert "2 local processes (capped at 2 runs)" in stdout
     # a resume with one run left starts no pool at all
-    (tmp_path / "o" / "runs" / "run-000001.parquet").unlink()
+    (tmp_path / "o" / "runs" / "run-000001.arrow").unlink()
     (tmp_path / "o" / "results.parquet").unlink()
     code, stdout, _ = run(["sweep", "--resume", "--processes", "24", "--quiet", "--out",
                            str(tmp_path / "o")], capsys)  # fmt: skip

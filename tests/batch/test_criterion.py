@@ -7,10 +7,11 @@ from mesa_rtd_batch import analysis, criterion
 from mesa_rtd_models.mjr import MultiJointRobot
 
 
-@pytest.mark.parametrize(("n", "steps"), [(3, 19), (4, 12), (5, 9), (6, 7)])
+@pytest.mark.parametrize(("n", "steps"), [(2, 6), (3, 19), (4, 12), (5, 9), (6, 7)])
 def test_fewest_steps_from_the_straight_pose(n, steps):
-    # Issue 24's numbers at cells of half a segment, found here by the box-by-box search.
-    shortest = criterion.fewest_steps(n, 0.5, None)
+    # Issue 24's numbers at cells of half a segment, found here by the box-by-box search (and
+    # a single acting joint, whose box of poses has one column).
+    shortest = criterion.search_fewest_steps(n, 0.5, None)
     assert shortest.exact and shortest.steps == steps
     assert max(abs(a) for a in shortest.angles) == steps
     # The pose found does reach the target, in the model itself.
@@ -49,3 +50,41 @@ def test_a_torque_budget_lengthens_the_oracles_episodes():
     free = criterion.step_bound(4, 0.5, None, 0.1, 200)
     budgeted = criterion.step_bound(4, 0.5, None, 0.1, 200, torque_budget=1)
     assert budgeted > free
+
+
+def _reaches(n, cell_size, grid_size, angles):
+    """Whether the pose of these joint angles puts the model's tip in its target cell."""
+    size = {"cell_size": cell_size} if cell_size is not None else {"grid_size": grid_size}
+    arm = MultiJointRobot(n_segments=n, algorithm="random", rng=0, **size)
+    headings = [arm.headings[0]]
+    for a in angles:
+        headings.append((headings[-1] + a) % 72)
+    arm.headings[:] = headings
+    arm.update_pose()
+    return arm.reached()
+
+
+@pytest.mark.parametrize("key", sorted(criterion.FOUND, key=str), ids=str)
+def test_every_tabulated_fewest_steps_is_what_the_search_finds(key):
+    # The table spares the report the search; were the arm's geometry or the search to
+    # change, the entry would be stale, and here it fails.
+    assert criterion.search_fewest_steps(*key) == criterion.Shortest(*criterion.FOUND[key])
+    shortest = criterion.fewest_steps(*key)
+    assert _reaches(*key, shortest.angles)
+    assert max(abs(a) for a in shortest.angles) == shortest.steps
+
+
+def test_a_task_not_tabulated_is_searched(monkeypatch):
+    calls = []
+    real = criterion.search_fewest_steps
+    monkeypatch.setattr(
+        criterion, "search_fewest_steps", lambda *key: calls.append(key) or real(*key)
+    )
+    criterion.fewest_steps.cache_clear()
+    try:
+        shortest = criterion.fewest_steps(4, 0.7, None)
+        assert calls == [(4, 0.7, None)] and _reaches(4, 0.7, None, shortest.angles)
+        criterion.fewest_steps(5, 0.5, 20)  # the grid means nothing beside a cell size
+        assert calls == [(4, 0.7, None)]
+    finally:
+        criterion.fewest_steps.cache_clear()

@@ -79,24 +79,24 @@ def test_sweep_spec_by_number_is_the_run_of_that_number():
     ("tamper", "needle"),
     [
         # the tester's repro: a run copied under another run's number
-        (lambda runs: shutil.copy(runs / "run-000000.parquet", runs / "run-000007.parquet"),
-         "run-000007.parquet: it holds run = 0 where run 7 of this sweep has 7"),
+        (lambda runs: shutil.copy(runs / "run-000000.arrow", runs / "run-000007.arrow"),
+         "run-000007.arrow: it holds run = 0 where run 7 of this sweep has 7"),
         # a stray file beyond the grid
-        (lambda runs: shutil.copy(runs / "run-000000.parquet", runs / "run-000099.parquet"),
-         "run-000099.parquet: run 99 is outside this sweep's 8 runs (0…7); delete it and resume"),
+        (lambda runs: shutil.copy(runs / "run-000000.arrow", runs / "run-000099.arrow"),
+         "run-000099.arrow: run 99 is outside this sweep's 8 runs (0…7); delete it and resume"),
         # the right number, the wrong seed (as if from a sweep with other seeds)
-        (lambda runs: rows(SWEEP.spec(1)).assign(seed=5, run=0).to_parquet(
-            runs / "run-000000.parquet"), "it holds seed = 5 where run 0 of this sweep has 0"),
-        (lambda runs: rows(SWEEP.spec(4)).assign(algorithm="rtd-q").to_parquet(
-            runs / "run-000004.parquet"),
+        (lambda runs: rows(SWEEP.spec(1)).assign(seed=5, run=0).to_feather(
+            runs / "run-000000.arrow"), "it holds seed = 5 where run 0 of this sweep has 0"),
+        (lambda runs: rows(SWEEP.spec(4)).assign(algorithm="rtd-q").to_feather(
+            runs / "run-000004.arrow"),
          "it holds algorithm = 'rtd-q' where run 4 of this sweep has 'jal'"),
-        (lambda runs: rows(SWEEP.spec(2), episodes=2).to_parquet(runs / "run-000002.parquet"),
+        (lambda runs: rows(SWEEP.spec(2), episodes=2).to_feather(runs / "run-000002.arrow"),
          "it holds 2 rows, not episodes 1…3"),
-        (lambda runs: rows(SWEEP.spec(2)).drop(columns="seed").to_parquet(
-            runs / "run-000002.parquet"), "this stored run lacks the columns seed"),
+        (lambda runs: rows(SWEEP.spec(2)).drop(columns="seed").to_feather(
+            runs / "run-000002.arrow"), "this stored run lacks the columns seed"),
         # damaged: refused before the missing runs are computed, not after
-        (lambda runs: (runs / "run-000003.parquet").write_bytes(b"garbage"),
-         "run-000003.parquet: cannot read this stored run"),
+        (lambda runs: (runs / "run-000003.arrow").write_bytes(b"garbage"),
+         "run-000003.arrow: cannot read this stored run"),
     ],
 )  # fmt: skip
 def test_resume_refuses_a_stored_run_that_is_not_the_run_of_its_number(killed, tamper, needle):
@@ -108,6 +108,29 @@ def test_resume_refuses_a_stored_run_that_is_not_the_run_of_its_number(killed, t
     assert "\n" not in str(info.value)
     assert sorted(p.name for p in (killed / "runs").iterdir()) == before
     assert not (killed / "results.parquet").exists()
+
+
+def test_a_run_stored_twice_is_refused_before_any_run(killed):
+    rows(SWEEP.spec(2)).to_parquet(killed / "runs" / "run-000002.parquet", index=False)
+    with pytest.raises(ValueError, match="delete one and resume") as info:
+        resume(killed)
+    assert "run 2 is stored twice (run-000002.arrow and run-000002.parquet)" in str(info.value)
+
+
+def test_a_run_stored_as_parquet_by_an_earlier_version_is_resumed(tmp_path):
+    sweep = Sweep.create(algorithms=["rtd-q"], n_segments=[3], seeds=2, episodes=3)
+    whole = run_sweep(sweep, out=tmp_path / "whole", progress=False)
+    out = tmp_path / "out"
+    run_sweep(sweep, out=out, progress=False)
+    runs = out / "runs"
+    for path in runs.iterdir():  # as mesa-rtd stored its runs before the Arrow files
+        pd.read_feather(path).to_parquet(path.with_suffix(".parquet"), index=False)
+        path.unlink()
+    (runs / "run-000001.parquet").unlink()
+    (out / "results.parquet").unlink()
+    resumed = run_sweep(sweep, out=out, resume=True, progress=False)
+    pd.testing.assert_frame_equal(resumed, whole, check_exact=True)
+    assert sorted(p.name for p in runs.iterdir()) == ["run-000000.parquet", "run-000001.arrow"]
 
 
 def test_resume_accepts_parameter_columns_that_match(tmp_path):
@@ -124,8 +147,8 @@ def test_resume_accepts_parameter_columns_that_match(tmp_path):
             extra = spec.parameters["max_influence_distance"]
             folder.write_run(spec.run, rows(spec, 2).assign(max_influence_distance=extra))
     SweepFolder(out, sweep, resume=True).close()  # None and 1 both match
-    folder = out / "runs" / "run-000001.parquet"
-    rows(sweep.spec(1), 2).assign(max_influence_distance=2).to_parquet(folder)
+    folder = out / "runs" / "run-000001.arrow"
+    rows(sweep.spec(1), 2).assign(max_influence_distance=2).to_feather(folder)
     with pytest.raises(ValueError, match="holds max_influence_distance = 2 where run 1"):
         SweepFolder(out, sweep, resume=True)
 
@@ -222,7 +245,7 @@ def _stop_after_the_first_run(args, out, stop, timeout):
     )
     try:
         deadline = time.monotonic() + 180
-        while not list(out.glob("runs/run-*.parquet")):
+        while not list(out.glob("runs/run-*.arrow")):
             assert process.poll() is None, process.communicate()[1].decode()
             assert time.monotonic() < deadline, "no run was stored in time"
             time.sleep(0.02)
@@ -257,7 +280,7 @@ def test_an_interrupted_sweep_says_one_line_and_resumes(tmp_path, sent, code, re
     assert returncode == code, err
     assert len(err.splitlines()) <= 2, err
     assert "Traceback" not in err and "leaked" not in err
-    stored = len(list(out.glob("runs/run-*.parquet")))
+    stored = len(list(out.glob("runs/run-*.arrow")))
     if stored < 20:  # the signal came before the last run: resumable, says so
         assert f"interrupted; {stored} of 20 runs stored; finish with --resume --out {out}" in err
     # the same sweep uninterrupted, built once for these tests
@@ -277,7 +300,7 @@ def test_a_killed_worker_fails_the_sweep_in_one_line_and_it_resumes(tmp_path, re
     returncode, err = _stop_after_the_first_run(
         LONG, out, lambda pid: os.kill(_pool_workers(pid)[0], signal.SIGKILL), timeout=120
     )
-    stored = len(list(out.glob("runs/run-*.parquet")))
+    stored = len(list(out.glob("runs/run-*.arrow")))
     assert returncode == 2, err
     assert len(err.splitlines()) == 1 and "Traceback" not in err, err
     assert "a worker process ended abruptly" in err

@@ -97,7 +97,7 @@ def test_resume_imports_the_stored_plugins_when_named(tmp_path):
     whole = pd.read_parquet(out / "results.parquet")
     # As after a kill: two runs of the registered rule missing, no final tables.
     for run in (1, 2):
-        (out / "runs" / f"run-{run:06d}.parquet").unlink()
+        (out / "runs" / f"run-{run:06d}.arrow").unlink()
     for name in ("results.parquet", "results.csv"):
         (out / name).unlink(missing_ok=True)
     again = cli("sweep", "--resume", "--out", str(out), "--processes", "2", "--quiet")

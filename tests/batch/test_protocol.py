@@ -31,7 +31,7 @@ def test_sweep_resume_and_report_of_a_model_of_ones_own(tmp_path, capsys):
     assert described["model"] == MODEL and described["n_agents"] == [1, 2]
     # A stored run removed, then finished by --resume with the stored sweep alone; the model's
     # module is code, imported only when the command line names it.
-    (out / "runs" / "run-000004.parquet").unlink()
+    (out / "runs" / "run-000004.arrow").unlink()
     resume = ["sweep", "--resume", "--out", str(out), "--quiet", "--processes", "1"]
     capsys.readouterr()
     assert main(resume) == 2

@@ -30,7 +30,7 @@ def cli(*args):
 
 
 def stored(out):
-    return len(list((out / "runs").glob("run-*.parquet")))
+    return len(list((out / "runs").glob("run-*.arrow")))
 
 
 def test_sigkill_then_resume_equals_an_uninterrupted_sweep(tmp_path, reference_sweep):

@@ -57,7 +57,7 @@ def test_parquet_round_trip(small_frame, tmp_path):
     assert meta["sweep"]["algorithms"] == ["rtd-q", "jal"]
     csv = pd.read_csv(tmp_path / "results.csv")
     assert len(csv) == len(small_frame)
-    assert len(list((tmp_path / "runs").glob("run-*.parquet"))) == 8
+    assert len(list((tmp_path / "runs").glob("run-*.arrow"))) == 8
     assert not list(tmp_path.rglob(".*.tmp"))  # atomic writes leave no temporaries
 
 
@@ -126,11 +126,14 @@ def test_the_compiled_engine_refuses_what_it_lacks_before_any_run(monkeypatch):
 
 
 @pytest.mark.parametrize("engine", ["mesa", "compiled"])
-def test_a_stored_run_file_is_its_rows_as_parquet_byte_for_byte(engine, tmp_path):
+def test_a_stored_run_file_is_its_rows_exactly(engine, tmp_path):
+    import pyarrow.ipc as ipc
+
     sweep = Sweep.create(**SMALL_SWEEP)
     run_sweep(sweep, engine=engine, out=tmp_path / "out", progress=False)
     for spec in sweep.iter_runs():
         _, rows = runner.execute_run(spec, engine=engine)
-        rows.to_parquet(tmp_path / "expected.parquet", index=False)
-        stored = tmp_path / "out" / "runs" / f"run-{spec.run:06d}.parquet"
-        assert stored.read_bytes() == (tmp_path / "expected.parquet").read_bytes()
+        stored = tmp_path / "out" / "runs" / f"run-{spec.run:06d}.arrow"
+        with ipc.open_file(stored) as file:  # an Arrow IPC file, as pyarrow reads one
+            back = file.read_all().to_pandas()
+        pd.testing.assert_frame_equal(back, rows, check_exact=True)

@@ -95,7 +95,7 @@ def test_broken_markers_are_refused_before_anything_is_rewritten(text, message, 
     assert target.read_text() == text  # untouched
 
 
-@pytest.mark.parametrize("name", ["results.csv", "sweep.json", "runs/run-000000.parquet"])
+@pytest.mark.parametrize("name", ["results.csv", "sweep.json", "runs/run-000000.arrow"])
 def test_the_sweeps_own_files_are_not_a_reproduction(name, tmp_path, capsys):
     out = tmp_path / "run"
     argv = ["sweep", "--algorithms", "rtd-q", "--segments", "3", "--seeds", "1", "--episodes"]

@@ -88,7 +88,7 @@ def full_disk_at(monkeypatch, failing):
     return real_replace
 
 
-@pytest.mark.parametrize("name", ["sweep.json", "run-000000.parquet"])
+@pytest.mark.parametrize("name", ["sweep.json", "run-000000.arrow"])
 def test_a_full_disk_before_any_run_is_stored_leaves_nothing(name, tmp_path, capsys, monkeypatch):
     full_disk_at(monkeypatch, lambda base: base == name)
     out = tmp_path / "new" / "out"
@@ -98,7 +98,7 @@ def test_a_full_disk_before_any_run_is_stored_leaves_nothing(name, tmp_path, cap
     assert not (tmp_path / "new").exists()  # no stray sweep.json, runs/ or folders
 
 
-@pytest.mark.parametrize("name", ["run-000001.parquet", "results.parquet", "results.csv"])
+@pytest.mark.parametrize("name", ["run-000001.arrow", "results.parquet", "results.csv"])
 def test_a_full_disk_mid_sweep_keeps_the_stored_runs_for_resume(
     name, tmp_path, capsys, monkeypatch
 ):
@@ -118,7 +118,8 @@ def test_a_full_disk_mid_sweep_keeps_the_stored_runs_for_resume(
 
 
 def test_a_full_disk_inside_a_writer_without_errno(tmp_path, capsys, monkeypatch):
-    # pyarrow reports a full disk as an OSError with no errno, only a message
+    # pyarrow reports a full disk as an OSError with no errno, only a message; it writes the
+    # final results.parquet (the runs' files are written as bytes)
     def to_parquet(self, path, *args, **kwargs):
         raise OSError("Error writing bytes to file. Detail: [errno 28] No space left on device")
 
@@ -126,8 +127,19 @@ def test_a_full_disk_inside_a_writer_without_errno(tmp_path, capsys, monkeypatch
     out = tmp_path / "out"
     code, _, err = sweep(out, capsys)
     assert code == 2
-    assert "run-000000.parquet" in one_line(err) and "No space left on device" in err
-    assert not out.exists()
+    assert "results.parquet" in one_line(err) and "No space left on device" in err
+    assert "2 of 2 runs are stored" in err and "--resume" in err
+    assert no_temporaries(out)
+
+
+def test_rows_without_arrow_columns_name_the_run_file(tmp_path):
+    from mesa_rtd_batch.sweep import Sweep
+
+    sweep_ = Sweep.create(algorithms=["rtd-q"], n_segments=[3], seeds=1, episodes=1)
+    with store.SweepFolder(tmp_path / "out", sweep_) as folder:
+        with pytest.raises(store.OutputError, match=r"cannot write .*run-000000\.arrow \("):
+            folder.write_run(0, pd.DataFrame({"run": [0], "odd": [object()]}))
+        assert folder.done() == set()
 
 
 @pytest.mark.parametrize("umask", [0o022, 0o027, 0o077])
@@ -139,7 +151,7 @@ def test_files_are_written_with_the_users_umask(umask, tmp_path, capsys):
         os.umask(previous)
     assert code == 0, err
     files = [p for p in (tmp_path / "out").rglob("*") if p.is_file()]
-    assert {"sweep.json", "results.csv", "results.parquet", "run-000000.parquet"} <= {
+    assert {"sweep.json", "results.csv", "results.parquet", "run-000000.arrow"} <= {
         p.name for p in files
     }
     for path in files:
@@ -168,11 +180,11 @@ def test_overwrite_deletes_only_what_a_sweep_wrote(tmp_path, capsys):
     out = finished(tmp_path, capsys)
     (out / "notes.md").write_text("mine")
     (out / ".hidden.tmp").write_text("mine too")  # not a sweep's temporary
-    (out / "runs" / ".run-000003.parquet.abc.tmp").write_text("half a run")
+    (out / "runs" / ".run-000003.arrow.abc.tmp").write_text("half a run")
     (out / ".results.csv.xyz.tmp").write_text("half a table")
     code, _, err = sweep(out, capsys, "--overwrite", "--seeds", "1")
     assert code == 0, err
-    assert sorted(p.name for p in (out / "runs").iterdir()) == ["run-000000.parquet"]
+    assert sorted(p.name for p in (out / "runs").iterdir()) == ["run-000000.arrow"]
     assert (out / "notes.md").read_text() == "mine"
     assert (out / ".hidden.tmp").read_text() == "mine too"
     assert not (out / ".results.csv.xyz.tmp").exists()
@@ -199,7 +211,7 @@ def test_resume_into_a_missing_folder_leaves_no_folder(tmp_path, capsys):
 def test_a_stray_file_named_like_a_run_does_not_break_resume(tmp_path, capsys):
     out = finished(tmp_path, capsys)
     (out / "runs" / "run-abc.parquet").write_text("not a run")
-    (out / "runs" / "run-000001.parquet").unlink()
+    (out / "runs" / "run-000001.arrow").unlink()
     code, _, err = sweep(out, capsys, "--resume")
     assert code == 0, err
     assert len(pd.read_parquet(out / "results.parquet")) == 2 * 2
@@ -217,11 +229,15 @@ def test_runs_of_different_schemas_read_at_once_as_one_by_one(tmp_path):
     ]
     paths = []
     for run, frame in enumerate(frames):
-        paths.append(tmp_path / f"run-{run:06d}.parquet")
-        frame.to_parquet(paths[-1], index=False)
-    one_by_one = pd.concat([pd.read_parquet(p) for p in paths], ignore_index=True)
+        paths.append(tmp_path / f"run-{run:06d}.arrow")
+        paths[-1].write_bytes(store.encode_run({"run": run}, frame.drop(columns="run")))
+    # and one stored as Parquet by an earlier mesa-rtd
+    frames.append(pd.DataFrame({"run": [3], "Episode": [1], "max_influence_distance": [None]}))
+    paths.append(tmp_path / "run-000003.parquet")
+    frames[-1].to_parquet(paths[-1], index=False)
+    one_by_one = pd.concat(frames, ignore_index=True)
     groups = _read_by_schema(paths)
-    assert len(groups) == 2
+    assert len(groups) == 3
     at_once = pd.concat(groups, ignore_index=True)
     order = ["run", "Episode"]
     pd.testing.assert_frame_equal(
