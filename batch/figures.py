@@ -14,6 +14,7 @@ the share of runs converged). A split-reward learner's RTD errors are rescaled b
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -394,6 +395,8 @@ def _panels(
     a panel whose every value is 0 says ``none`` instead of drawing lines on the axis.
     """
     runs = runs if "variant" in runs else with_variants(runs, runs)
+    if runs["variant"].nunique() > MAX_LINES:
+        return _heatmap_panels(runs, panels, title, none)
     tasks = _tasks(runs)
     figure = Figure(figsize=(width, 3.6 * len(tasks)), layout="constrained")
     axes = figure.subplots(len(tasks), len(panels), squeeze=False)
@@ -421,6 +424,100 @@ def _panels(
             axes[0, 0].legend(fontsize=8)
     figure.suptitle(title)
     return figure
+
+
+#: The most learners a figure of :func:`_panels` draws as lines; with more it draws a heatmap
+#: per panel, learner × n_segments, each cell its value: 25 lines (the task variants) lay on
+#: each other and no legend could tell them apart.
+MAX_LINES = 12
+
+
+def _heatmap_panels(
+    runs: pd.DataFrame, panels: list[tuple[str, str, str]], title: str, none: str | None
+) -> Figure:
+    """:func:`_panels` for many learners: one heatmap per task and measure, learners as rows.
+
+    Each cell holds its estimate (a Kaplan–Meier median never reached reads "—", on grey); a
+    learner a task does not run is left blank. Learners are named in their colour.
+    """
+    tasks = _tasks(runs)
+    learners = sorted(map(str, runs["variant"].unique()))
+    sizes = sorted(runs["n_segments"].unique())
+    width = 4.6 + len(panels) * (0.36 * len(sizes) + 0.5)
+    figure = Figure(
+        figsize=(width, len(tasks) * (0.2 * len(learners) + 1.0) + 0.5), layout="constrained"
+    )
+    axes = figure.subplots(len(tasks), len(panels), squeeze=False)
+    top = float(runs["convergence_episode"].max()) if "convergence_episode" in runs else None
+    for row, task in zip(axes, tasks, strict=True):
+        mine = runs[runs["task"] == task] if "task" in runs else runs
+        for first, (ax, (column, kind, label)) in enumerate(zip(row, panels, strict=True)):
+            curves = _by_size(mine, column, kind)
+            values = np.full((len(learners), len(sizes)), np.nan)
+            for i, learner in enumerate(learners):
+                if learner in curves:
+                    curve = curves[learner]
+                    for n, estimate in zip(curve["n"], curve["mean"], strict=True):
+                        values[i, sizes.index(n)] = estimate
+            if none is not None and _all_zero(curves):
+                _none_panel(ax, label, none)
+            else:
+                _heatmap(ax, values, column, kind, top)
+                ax.set_xticks(range(len(sizes)), [str(n) for n in sizes], fontsize=7)
+                ax.set_xlabel("n_segments", fontsize=8)
+                ax.set_yticks(range(len(learners)), learners if first == 0 else [], fontsize=7)
+                for tick, learner in zip(ax.get_yticklabels(), learners, strict=False):
+                    tick.set_color(palette.colour(learner))
+            # The lines' "top line: not reached" is a cell's "—" here.
+            label = label.split("\n")[0] + ("; —: not reached" if kind == "km" else "")
+            ax.set_title(f"{task}\n{label}" if task else label, fontsize=8)
+    shown = title.replace("\n(95% CI)", "").replace(" (95% CI)", "")
+    figure.suptitle(shown + "\n(estimates; their intervals are in the tables)")
+    return figure
+
+
+def _heatmap(ax, values: np.ndarray, column: str, kind: str, top: float | None) -> None:
+    """Cells coloured by value (a share or rate on 0…1; else the panel's range), each labelled."""
+    finite = values[np.isfinite(values)]
+    if kind == "share" or column == "success_rate":
+        low, high, colours = 0.0, 1.0, "viridis"
+    elif kind == "km":
+        # Fewer episodes is better: the fastest cells are the bright ones, as success's are.
+        low, high, colours = 0.0, top or (finite.max() if finite.size else 1.0), "viridis_r"
+    else:
+        low = finite.min() if finite.size else 0.0
+        high = finite.max() if finite.size and finite.max() > low else low + 1.0
+        colours = "viridis"
+    ax.set_facecolor("white")
+    shown = np.where(np.isinf(values), np.nan, values)
+    image = ax.imshow(shown, cmap=colours, vmin=low, vmax=high, aspect="auto")
+    unreached = np.isinf(values)
+    if unreached.any():
+        ax.imshow(np.where(unreached, 1.0, np.nan), cmap="Greys", vmin=0, vmax=4, aspect="auto")
+    for (i, j), value in np.ndenumerate(values):
+        if np.isnan(value):
+            continue
+        if np.isinf(value):
+            text, dark = "—", False
+        else:
+            text = _cell_text(value, column, kind)
+            dark = image.norm(value) < 0.5 if colours == "viridis" else image.norm(value) > 0.5
+        # Out of the layout: a label lies inside its axes, and measuring 4,680 of them for the
+        # layout and the tight bounding box took half the time of saving the figure.
+        ax.text(j, i, text, ha="center", va="center", fontsize=5.5,
+                color="white" if dark else "black", in_layout=False)  # fmt: skip
+    ax.tick_params(length=0)
+
+
+def _cell_text(value: float, column: str, kind: str) -> str:
+    """A cell's label, short enough for its cell: ``.98`` for a rate, episodes for a median."""
+    if kind == "km":
+        return f"{value:.0f}"
+    if kind == "share" or column == "success_rate":
+        # Rounded down, so that "1" is a rate of exactly 1 and ".99" one just below it.
+        shown = f"{math.floor(value * 100) / 100:.2f}".removeprefix("0")
+        return shown if 0.0 < value < 1.0 else f"{value:.0f}"
+    return f"{value:.3g}"
 
 
 def success_and_convergence(runs: pd.DataFrame) -> Figure:

@@ -9,9 +9,9 @@ Holds :class:`SweepFolder` and :func:`load`. Layout of a folder::
 
 The folder itself is locked (flock) while a sweep writes into it. A run's file is Arrow IPC,
 uncompressed: a worker encodes it in under a millisecond and the sweep reads 31,200 of them back
-in seconds, where Parquet took a minute to read (its per-file cost); it is about 2.5 times as
-large, and ``results.parquet`` is the compact copy. Run files stored as Parquet by an earlier
-mesa-rtd are read as well, so such a sweep can still be resumed.
+in 8 s, where Parquet took a minute (its cost per file); it is about 2.5 times as large, and
+``results.parquet`` is the compact copy. Run files stored as Parquet by an earlier mesa-rtd are
+read as well, so such a sweep can still be resumed.
 
 Every file is written under a temporary name and renamed into place, so a sweep killed at any
 moment leaves only whole files; ``resume`` then runs just the runs without one.
@@ -83,8 +83,9 @@ def _read_run(path: Path) -> pa.Table:
     """A stored run's table, from its Arrow file (or the Parquet file of an earlier mesa-rtd)."""
     if path.suffix == ".parquet":
         return pq.read_table(path)
-    with pa.OSFile(str(path)) as source:
-        return ipc.open_file(source).read_all()
+    # Read whole, then parsed in memory: read through a file, each column's buffers were a
+    # read of their own, and 31,200 runs took 17 s instead of 3.
+    return ipc.open_file(pa.BufferReader(path.read_bytes())).read_all()
 
 
 def _read_by_schema(paths: list[Path]) -> list[pd.DataFrame]:

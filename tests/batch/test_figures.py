@@ -44,6 +44,46 @@ def test_figures_of_a_sweep_in_which_every_run_converged(easy_episodes):
     }
 
 
+def test_many_learners_are_drawn_as_heatmaps_that_label_each_cell(easy_episodes):
+    from mesa_rtd_batch import palette
+
+    algorithms = (
+        "random", "independent-q", "local-joint", "hysteretic-q", "lenient-q", "distributed-q",
+        "difference-rewards", "jal", "rtd-q", "rtd-hysteretic-q", "rtd-sarsa-lambda",
+        "rtd-watkins-q-lambda", "rtd-peng-q-lambda",
+    )  # fmt: skip
+    assert len(algorithms) > figures.MAX_LINES  # 25 lines lay on each other in the variants
+    runs = analysis.per_run(easy_episodes(seeds=4, algorithms=algorithms, episodes=30))
+    never = runs["algorithm"] == "random"
+    runs.loc[never, "success_rate"] = 0.25
+    runs.loc[never, "converged"] = False
+    runs.loc[runs["algorithm"] == "jal", "success_rate"] = 0.999
+    drawn = figures.success_and_convergence(runs)
+    success, median, share = drawn.axes
+    learners = sorted(algorithms)
+    for ax in drawn.axes:
+        assert ax.images and not ax.lines  # a heatmap, no curves
+        assert [t.get_text() for t in ax.get_xticklabels()] == ["3", "4"]
+    ticks = success.get_yticklabels()
+    assert [t.get_text() for t in ticks] == learners
+    assert [t.get_color() for t in ticks] == [palette.colour(name) for name in learners]
+    row = learners.index("random")
+
+    def cells(ax):  # the labels of each row, by row (two sizes each)
+        by_row = {}
+        for text in ax.texts:
+            by_row.setdefault(round(text.get_position()[1]), []).append(text.get_text())
+        return by_row
+
+    assert cells(success)[row] == [".25", ".25"]
+    assert cells(median)[row] == ["—", "—"]  # never converged: the median is not reached
+    assert cells(share)[row] == ["0", "0"]
+    assert cells(success)[learners.index("jal")] == [".99", ".99"]  # "1" only where it is 1
+    others = [k for k in range(len(learners)) if learners[k] not in ("random", "jal")]
+    assert all(cells(success)[k] == ["1", "1"] for k in others)
+    assert len(success.texts) == len(learners) * 2
+
+
 def test_a_sweep_of_several_tasks_gets_a_row_of_panels_per_task(easy_episodes):
     frame = easy_episodes(seeds=3, algorithms=("rtd-q", "independent-q"), episodes=30)
     frame["reward"] = frame["seed"].map(lambda seed: "sparse" if seed % 2 else "distance")
