@@ -443,7 +443,8 @@ def _heatmap_panels(
     tasks = _tasks(runs)
     learners = sorted(map(str, runs["variant"].unique()))
     sizes = sorted(runs["n_segments"].unique())
-    width = 4.6 + len(panels) * (0.36 * len(sizes) + 0.5)
+    # A panel at least as wide as its title (3 in), for a sweep of one or two sizes too.
+    width = 4.6 + len(panels) * (max(0.36 * len(sizes), 3.0) + 0.5)
     figure = Figure(
         figsize=(width, len(tasks) * (0.2 * len(learners) + 1.0) + 0.5), layout="constrained"
     )
@@ -479,14 +480,15 @@ def _heatmap_panels(
 def _heatmap(ax, values: np.ndarray, column: str, kind: str, top: float | None) -> None:
     """Cells coloured by value (a share or rate on 0…1; else the panel's range), each labelled."""
     finite = values[np.isfinite(values)]
-    if kind == "share" or column == "success_rate":
+    if _unit(column, kind):
         low, high, colours = 0.0, 1.0, "viridis"
     elif kind == "km":
         # Fewer episodes is better: the fastest cells are the bright ones, as success's are.
         low, high, colours = 0.0, top or (finite.max() if finite.size else 1.0), "viridis_r"
     else:
-        low = finite.min() if finite.size else 0.0
-        high = finite.max() if finite.size and finite.max() > low else low + 1.0
+        low, high = (finite.min(), finite.max()) if finite.size else (0.0, 1.0)
+        if high <= low:  # one value everywhere: the middle of the scale, not its bottom
+            low, high = low - 0.5, high + 0.5
         colours = "viridis"
     ax.set_facecolor("white")
     shown = np.where(np.isinf(values), np.nan, values)
@@ -509,11 +511,16 @@ def _heatmap(ax, values: np.ndarray, column: str, kind: str, top: float | None) 
     ax.tick_params(length=0)
 
 
+def _unit(column: str, kind: str) -> bool:
+    """Whether a measure is a share or rate, drawn on 0…1 whatever values a panel holds."""
+    return kind == "share" or _RANGES.get(column) == (0.0, 1.0)
+
+
 def _cell_text(value: float, column: str, kind: str) -> str:
     """A cell's label, short enough for its cell: ``.98`` for a rate, episodes for a median."""
     if kind == "km":
         return f"{value:.0f}"
-    if kind == "share" or column == "success_rate":
+    if _unit(column, kind):
         # Rounded down, so that "1" is a rate of exactly 1 and ".99" one just below it.
         shown = f"{math.floor(value * 100) / 100:.2f}".removeprefix("0")
         return shown if 0.0 < value < 1.0 else f"{value:.0f}"

@@ -202,6 +202,11 @@ def against_no_messages(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def _summary(goal: pd.DataFrame) -> list[str]:
+    if goal.empty:  # no modular run at n ≥ LONG, or no flat reference at n = 7
+        return [
+            f"- The goal cannot be judged here: it needs modular runs at n ≥ {LONG} and the flat "
+            f"learner of their rule at n = {REFERENCE_SEGMENTS}."
+        ]
     lines = []
     for algorithm in FLAT:
         mine = goal[goal["learner"].str.startswith(algorithm + " ")]

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import functools
 import json
 import math
 import numbers
@@ -86,6 +87,15 @@ def _read_run(path: Path) -> pa.Table:
     # Read whole, then parsed in memory: read through a file, each column's buffers were a
     # read of their own, and 31,200 runs took 17 s instead of 3.
     return ipc.open_file(pa.BufferReader(path.read_bytes())).read_all()
+
+
+@functools.cache
+def _reporters(model: str) -> tuple[str, ...]:
+    """The columns a run of ``model`` reports (``Episode`` first), as the protocol declares."""
+    from mesa_rtd_batch.protocol import load_model
+
+    reporters = tuple(load_model(model).episode_reporters)
+    return reporters if "Episode" in reporters else ("Episode", *reporters)
 
 
 def _read_by_schema(paths: list[Path]) -> list[pd.DataFrame]:
@@ -370,19 +380,36 @@ class SweepFolder:
         """
         if not self.runs_dir.is_dir():
             return
+        # Each reporter column's type, by run: a run whose type is not the others' was damaged
+        # (a sweep writes every run's columns alike; only a parameter may be null in one run).
+        kinds: dict[str, dict[pa.DataType, list[Path]]] = {}
         for run, paths in sorted(self._stored().items()):
             if len(paths) > 1:
                 raise ValueError(
                     f"{self.runs_dir}: run {run} is stored twice ({paths[0].name} and "
                     f"{paths[1].name}); delete one and resume"
                 )
-            problem = self._stored_problem(run, paths[0])
+            problem = self._stored_problem(run, paths[0], kinds)
             if problem:
                 again = " to run it again" if run < self.sweep.n_runs else ""
                 raise ValueError(f"{paths[0]}: {problem}; delete it and resume{again}")
+        for name, by_type in kinds.items():
+            if len(by_type) > 1:
+                # The type most runs hold is the sweep's (the lowest-numbered run's on a tie).
+                usual = max(by_type, key=lambda kind: len(by_type[kind]))
+                odd = next(kind for kind in by_type if kind != usual)
+                raise ValueError(
+                    f"{by_type[odd][0]}: its column {name} is {odd} where the other stored runs' "
+                    f"is {usual}; delete it and resume to run it again"
+                )
 
-    def _stored_problem(self, run: int, path: Path) -> str:
-        """What is wrong with ``path``, the stored file of ``run`` ("" if nothing)."""
+    def _stored_problem(
+        self, run: int, path: Path, kinds: dict[str, dict[pa.DataType, list[Path]]]
+    ) -> str:
+        """What is wrong with ``path``, the stored file of ``run`` ("" if nothing).
+
+        Records the types of its reporter columns in ``kinds`` (name → type → files).
+        """
         sweep = self.sweep
         if run >= sweep.n_runs:
             return f"run {run} is outside this sweep's {sweep.n_runs} runs (0…{sweep.n_runs - 1})"
@@ -398,9 +425,19 @@ class SweepFolder:
             table = _read_run(path)
         except (OSError, ValueError, pa.ArrowException) as error:
             return f"cannot read this stored run ({' '.join(str(error).split())})"
-        missing = [name for name in (*expected, "Episode") if name not in table.column_names]
+        reporters = _reporters(spec.model)
+        columns = table.column_names
+        missing = [name for name in (*expected, *reporters) if name not in columns]
         if missing:
             return f"this stored run lacks the columns {', '.join(missing)}"
+        known = {"run", "seed", *spec.parameters, *reporters}
+        extra = [name for name in columns if name not in known]
+        if extra:
+            return f"it holds columns no run of this sweep has ({', '.join(extra)})"
+        for name in reporters:
+            kind = table.schema.field(name).type
+            if kind != pa.null():
+                kinds.setdefault(name, {}).setdefault(kind, []).append(path)
         for name, value in expected.items():
             held = table.column(name).to_pylist()
             want = _comparable(value)

@@ -83,6 +83,17 @@ def test_many_learners_are_drawn_as_heatmaps_that_label_each_cell(easy_episodes)
     assert all(cells(success)[k] == ["1", "1"] for k in others)
     assert len(success.texts) == len(learners) * 2
 
+    # A rate is drawn on 0…1 whatever a panel holds: every episode deadlocked is the top
+    # colour, not the bottom of a panel's own range (the tester's all-deadlocked sweep).
+    runs["deadlock_rate"] = 1.0
+    runs["deadlocked"] = True
+    for ax in figures.deadlock_rate(runs).axes:
+        (image,) = ax.images
+        assert (image.norm.vmin, image.norm.vmax) == (0.0, 1.0)
+    # One arm size: each panel still as wide as its title.
+    one = figures.success_and_convergence(runs[runs["n_segments"] == 3])
+    assert one.get_figwidth() >= 4.6 + 3 * 3.0
+
 
 def test_a_sweep_of_several_tasks_gets_a_row_of_panels_per_task(easy_episodes):
     frame = easy_episodes(seeds=3, algorithms=("rtd-q", "independent-q"), episodes=30)

@@ -28,7 +28,7 @@ SWEEP = Sweep.create(algorithms=["rtd-q", "jal"], n_segments=[3, 4], seeds=2, ep
 
 
 def rows(spec, episodes=3):
-    """A stored run's rows as a sweep writes them (made up reporters)."""
+    """A stored run's rows as a sweep writes them (made up reporters, of the arm's columns)."""
     return pd.DataFrame(
         {
             "run": spec.run,
@@ -37,6 +37,11 @@ def rows(spec, episodes=3):
             "seed": spec.seed,
             "Episode": range(1, episodes + 1),
             "Steps": 5,
+            "Success": True,
+            "Deadlock": False,
+            **dict.fromkeys(["MeanRTDError", "FinalDistance", "PathLength"], 0.5),
+            **dict.fromkeys(["StraightDistance", "RootRotation"], 0.5),
+            "GuardSteps": 0,
         }
     )
 
@@ -94,6 +99,15 @@ def test_sweep_spec_by_number_is_the_run_of_that_number():
          "it holds 2 rows, not episodes 1…3"),
         (lambda runs: rows(SWEEP.spec(2)).drop(columns="seed").to_feather(
             runs / "run-000002.arrow"), "this stored run lacks the columns seed"),
+        # a reporter renamed, dropped or of another type (a damaged file that still reads):
+        # pooled, it gave a column of NaN, an extra column, or made Steps float in every run
+        (lambda runs: rows(SWEEP.spec(2)).rename(columns={"PathLength": "PathLengthX"}).to_feather(
+            runs / "run-000002.arrow"), "this stored run lacks the columns PathLength"),
+        (lambda runs: rows(SWEEP.spec(2)).assign(Odd=1).to_feather(runs / "run-000002.arrow"),
+         "it holds columns no run of this sweep has (Odd)"),
+        (lambda runs: rows(SWEEP.spec(2)).astype({"Steps": float}).to_feather(
+            runs / "run-000002.arrow"),
+         "its column Steps is double where the other stored runs' is int64"),
         # damaged: refused before the missing runs are computed, not after
         (lambda runs: (runs / "run-000003.arrow").write_bytes(b"garbage"),
          "run-000003.arrow: cannot read this stored run"),

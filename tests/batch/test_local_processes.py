@@ -34,6 +34,19 @@ def _release_later(flag, fired):
     return timer
 
 
+def _no_workers_left() -> bool:
+    """Whether every worker has ended, waiting for them to be reaped (not for a run to end).
+
+    A worker the pool's own thread terminated can still be exiting when the map returns
+    (found under load: exitcode -SIGTERM 50 ms later): so the test waits on its state, far
+    shorter than the waiting runs would take to end by themselves (``SAFETY``).
+    """
+    end = time.monotonic() + SAFETY / 5
+    while multiprocessing.active_children() and time.monotonic() < end:
+        time.sleep(0.05)
+    return multiprocessing.active_children() == []
+
+
 def test_results_are_every_items_once_in_any_order():
     assert sorted(LocalProcesses(2).map_unordered(abs, range(-9, 0))) == list(range(1, 10))
 
@@ -46,7 +59,7 @@ def test_a_failed_run_stops_the_runs_still_going(tmp_path):
         with pytest.raises(ZeroDivisionError):
             list(LocalProcesses(2).map_unordered(exec, items))
         assert not fired.is_set(), "the pool waited for the running run to finish"
-        assert multiprocessing.active_children() == []
+        assert _no_workers_left()
     finally:
         timer.cancel()
         flag.touch()
@@ -60,7 +73,7 @@ def test_a_worker_that_dies_breaks_the_map_instead_of_hanging(tmp_path):
         with pytest.raises(WorkerLostError, match="a worker process ended abruptly"):
             list(LocalProcesses(2).map_unordered(exec, items))
         assert not fired.is_set()
-        assert multiprocessing.active_children() == []
+        assert _no_workers_left()
     finally:
         timer.cancel()
         flag.touch()
@@ -73,7 +86,7 @@ def test_closing_the_results_early_ends_the_workers(tmp_path):
     try:
         assert next(results) is None  # the first run finished; the others wait on the flag
         results.close()
-        assert multiprocessing.active_children() == []
+        assert _no_workers_left()
         assert os.path.exists(flag) is False  # nothing let them go: they were ended
     finally:
         flag.touch()

@@ -128,3 +128,18 @@ def test_the_report_writes_the_section(tmp_path, capsys):
         assert f"[`{name}`](report/{name})" in text
     assert "rtd-modular-q size=3 decay=0" in (report / "long_arms_learners.csv").read_text()
     assert (report / "long_arms.png").exists() and "long_arms.png" in text
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_a_sweep_without_the_reference_says_the_goal_cannot_be_judged(tmp_path, capsys):
+    # The tester's crash: a modular and a flat learner but no n = 7 reference (KeyError).
+    out, report = tmp_path / "out", tmp_path / "report"
+    sweep = ["sweep", "--algorithms", "rtd-q", "rtd-modular-q", "--segments", "3", "--seeds", "1"]
+    assert main([*sweep, "--episodes", "3", "--quiet", "--out", str(out)]) == 0
+    reproduction = tmp_path / "REPRODUCTION.md"
+    reproduction.write_text("# Reproduction\n")
+    assert main(["report", str(out), "--out", str(report), "--reproduction", str(reproduction),
+                 "--section", "Beyond the paper"]) == 0  # fmt: skip
+    capsys.readouterr()
+    text = reproduction.read_text()
+    assert "The goal cannot be judged here: it needs modular runs at n ≥ 15" in text
