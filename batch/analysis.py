@@ -28,6 +28,7 @@ parameters with None as a value of its own.
 from __future__ import annotations
 
 import inspect
+import json
 import math
 import warnings
 from collections.abc import Mapping, Sequence
@@ -123,6 +124,10 @@ def _step_bound(first: Mapping[str, Any], max_episode_steps: int) -> float:
     cell_size = _parameter(first, "cell_size")
     grid_size = _parameter(first, "grid_size")
     budget = _parameter(first, "torque_budget")
+    target = _parameter(first, "target")
+    if isinstance(target, str) and target.startswith("["):
+        target = json.loads(target)  # a pair's column holds its JSON text (the runner's)
+    cell = None if target is None or target == "random" else tuple(int(v) for v in target)
     return criterion.step_bound(
         int(first["n_segments"]),
         None if cell_size is None else float(cell_size),
@@ -131,7 +136,10 @@ def _step_bound(first: Mapping[str, Any], max_episode_steps: int) -> float:
         int(max_episode_steps),
         str(_parameter(first, "initial_pose")),
         None if budget is None else int(budget),
-        _parameter(first, "target") == "random",
+        # Targets drawn per episode, or cycled through a list: the fewest steps vary by episode.
+        target == "random" or _parameter(first, "target_cells") is not None,
+        cell,
+        float(_parameter(first, "segment_length")),
     )
 
 

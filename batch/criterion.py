@@ -130,9 +130,23 @@ class Shortest:
     exact: bool
 
 
-def _geometry(n_segments: int, cell_size: float | None, grid_size: int | None) -> MultiJointRobot:
+#: A task's target and link length: ``None`` and 1.0 are the model's defaults.
+Target = tuple[int, int] | None
+
+
+def _geometry(
+    n_segments: int,
+    cell_size: float | None,
+    grid_size: int | None,
+    target: Target = None,
+    segment_length: float = 1.0,
+) -> MultiJointRobot:
     params = {"cell_size": cell_size} if cell_size is not None else {"grid_size": grid_size}
-    return MultiJointRobot(n_segments=n_segments, algorithm="random", rng=0, **params)
+    if target is not None:
+        params["target"] = target
+    return MultiJointRobot(
+        n_segments=n_segments, algorithm="random", rng=0, segment_length=segment_length, **params
+    )
 
 
 def _tips(arm: MultiJointRobot, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -196,26 +210,36 @@ def _box(arm: MultiJointRobot, t: int, start: np.ndarray, rng: np.random.Generat
 
 @functools.cache
 def fewest_steps(
-    n_segments: int, cell_size: float | None = None, grid_size: int | None = 20
+    n_segments: int,
+    cell_size: float | None = None,
+    grid_size: int | None = 20,
+    target: Target = None,
+    segment_length: float = 1.0,
 ) -> Shortest:
-    """The fewest steps from the straight pose to the default target (see the module).
+    """The fewest steps from the straight pose to the target cell (see the module).
 
     Args:
         n_segments: The arm's segments.
         cell_size: The target cell's side (``None``: ``grid_size`` cells per side).
         grid_size: Cells per side where ``cell_size`` is ``None``.
+        target: The target cell, ``(column, row)`` (``None``: the model's default).
+        segment_length: Each link's length.
     """
     key = (n_segments, cell_size, None if cell_size is not None else grid_size)
-    if key in FOUND:
+    if target is None and segment_length == 1.0 and key in FOUND:
         return Shortest(*FOUND[key])
-    return search_fewest_steps(*key)
+    return search_fewest_steps(*key, target, segment_length)
 
 
 def search_fewest_steps(
-    n_segments: int, cell_size: float | None = None, grid_size: int | None = 20
+    n_segments: int,
+    cell_size: float | None = None,
+    grid_size: int | None = 20,
+    target: Target = None,
+    segment_length: float = 1.0,
 ) -> Shortest:
     """:func:`fewest_steps` by the search, box by box, whether or not :data:`FOUND` holds it."""
-    arm = _geometry(n_segments, cell_size, grid_size)
+    arm = _geometry(n_segments, cell_size, grid_size, target, segment_length)
     rng = np.random.default_rng(24)
     start = np.zeros(n_segments - 1, np.int64)
     exact = True
@@ -279,17 +303,19 @@ def step_bound(
     initial_pose: str = "straight",
     torque_budget: int | None = None,
     random_target: bool = False,
+    target: Target = None,
+    segment_length: float = 1.0,
 ) -> float:
     """The criterion's most mean steps per episode over a window (see the module).
 
     The 95th percentile of the ε-greedy oracle's window means from the straight pose to the
-    default target (under ``torque_budget`` if given), at most ``max_episode_steps``; from a
-    random pose or to random targets, twice :data:`HALF_TURN`.
+    target (``None``: the model's default; under ``torque_budget`` if given), at most
+    ``max_episode_steps``; from a random pose or to random targets, twice :data:`HALF_TURN`.
     """
     if initial_pose == "random" or random_target:
         return float(min(2 * HALF_TURN, max_episode_steps))
-    arm = _geometry(n_segments, cell_size, grid_size)
-    shortest = fewest_steps(n_segments, cell_size, grid_size)
+    arm = _geometry(n_segments, cell_size, grid_size, target, segment_length)
+    shortest = fewest_steps(n_segments, cell_size, grid_size, target, segment_length)
     steps = _oracle_steps(
         arm, shortest.angles, epsilon, max_episode_steps, ORACLE_EPISODES, torque_budget
     )

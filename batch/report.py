@@ -658,12 +658,17 @@ def _criterion_lines(table: pd.DataFrame, sweep: dict[str, Any]) -> list[str]:
         "|---|---|---|",
     ]
     budget = parameters.get("torque_budget")
+    target = parameters.get("target")
+    # The first task's fixed target cell, if it sets one (a pair; "random" draws them).
+    target = tuple(int(v) for v in target) if isinstance(target, list | tuple) else None
+    length = float(parameters.get("segment_length", 1.0))
     for n in sweep["n_segments"]:
-        shortest = criterion.fewest_steps(n, cell_size, grid_size)
+        shortest = criterion.fewest_steps(n, cell_size, grid_size, target, length)
         bound = criterion.step_bound(
             n, cell_size, grid_size, float(parameters.get("epsilon", 0.1)),
             int(parameters.get("max_episode_steps", 1000)), "straight",
-            None if budget in (None, "none") else int(budget),
+            None if budget in (None, "none") else int(budget), target=target,
+            segment_length=length,
         )  # fmt: skip
         steps = f"{shortest.steps}" if shortest.exact else f"≤ {shortest.steps}"
         lines.append(f"| {n} | {steps} | {bound:g} |")

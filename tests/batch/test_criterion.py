@@ -83,8 +83,40 @@ def test_a_task_not_tabulated_is_searched(monkeypatch):
     criterion.fewest_steps.cache_clear()
     try:
         shortest = criterion.fewest_steps(4, 0.7, None)
-        assert calls == [(4, 0.7, None)] and _reaches(4, 0.7, None, shortest.angles)
+        assert calls == [(4, 0.7, None, None, 1.0)] and _reaches(4, 0.7, None, shortest.angles)
         criterion.fewest_steps(5, 0.5, 20)  # the grid means nothing beside a cell size
-        assert calls == [(4, 0.7, None)]
+        assert calls == [(4, 0.7, None, None, 1.0)]
     finally:
         criterion.fewest_steps.cache_clear()
+
+
+def test_an_explicit_target_gets_its_own_fewest_steps_and_bound():
+    # The tester's case: a bound from the default target's 17 steps, where (12, 14) needs 21.
+    shortest = criterion.fewest_steps(3, None, 20, (12, 14))
+    assert shortest.exact and shortest.steps == 21
+    arm = MultiJointRobot(n_segments=3, algorithm="random", grid_size=20, target=(12, 14), rng=0)
+    headings = [arm.headings[0]]
+    for a in shortest.angles:
+        headings.append((headings[-1] + a) % 72)
+    arm.headings[:] = headings
+    arm.update_pose()
+    assert arm.reached()
+    smaller, exact = criterion._box(arm, 20, np.zeros(2, np.int64), np.random.default_rng(0))
+    assert smaller is None and exact
+    default = analysis._step_bound({"n_segments": 3}, 1000)
+    own = analysis._step_bound({"n_segments": 3, "target": "[12, 14]"}, 1000)
+    assert default < 21 < own  # reachable for a learner on (12, 14)'s shortest path
+    assert own == criterion.step_bound(3, None, 20, 0.1, 1000, target=(12, 14))
+    # Another link length is searched on its own arm; listed targets vary by episode.
+    longer = criterion.fewest_steps(4, 0.5, None, segment_length=1.3)
+    arm = MultiJointRobot(
+        n_segments=4, algorithm="random", cell_size=0.5, segment_length=1.3, rng=0
+    )
+    headings = [arm.headings[0]]
+    for a in longer.angles:
+        headings.append((headings[-1] + a) % 72)
+    arm.headings[:] = headings
+    arm.update_pose()
+    assert arm.reached()  # (the arena scales with the link: the same 12 steps)
+    cycled = analysis._step_bound({"n_segments": 3, "target_cells": "[[12, 14]]"}, 1000)
+    assert cycled == 2 * criterion.HALF_TURN
