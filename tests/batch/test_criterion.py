@@ -52,10 +52,10 @@ def test_a_torque_budget_lengthens_the_oracles_episodes():
     assert budgeted > free
 
 
-def _reaches(n, cell_size, grid_size, angles):
+def _reaches(n, cell_size, grid_size, angles, **arm_parameters):
     """Whether the pose of these joint angles puts the model's tip in its target cell."""
     size = {"cell_size": cell_size} if cell_size is not None else {"grid_size": grid_size}
-    arm = MultiJointRobot(n_segments=n, algorithm="random", rng=0, **size)
+    arm = MultiJointRobot(n_segments=n, algorithm="random", rng=0, **size, **arm_parameters)
     headings = [arm.headings[0]]
     for a in angles:
         headings.append((headings[-1] + a) % 72)
@@ -94,13 +94,8 @@ def test_an_explicit_target_gets_its_own_fewest_steps_and_bound():
     # The tester's case: a bound from the default target's 17 steps, where (12, 14) needs 21.
     shortest = criterion.fewest_steps(3, None, 20, (12, 14))
     assert shortest.exact and shortest.steps == 21
+    assert _reaches(3, None, 20, shortest.angles, target=(12, 14))
     arm = MultiJointRobot(n_segments=3, algorithm="random", grid_size=20, target=(12, 14), rng=0)
-    headings = [arm.headings[0]]
-    for a in shortest.angles:
-        headings.append((headings[-1] + a) % 72)
-    arm.headings[:] = headings
-    arm.update_pose()
-    assert arm.reached()
     smaller, exact = criterion._box(arm, 20, np.zeros(2, np.int64), np.random.default_rng(0))
     assert smaller is None and exact
     default = analysis._step_bound({"n_segments": 3}, 1000)
@@ -109,14 +104,7 @@ def test_an_explicit_target_gets_its_own_fewest_steps_and_bound():
     assert own == criterion.step_bound(3, None, 20, 0.1, 1000, target=(12, 14))
     # Another link length is searched on its own arm; listed targets vary by episode.
     longer = criterion.fewest_steps(4, 0.5, None, segment_length=1.3)
-    arm = MultiJointRobot(
-        n_segments=4, algorithm="random", cell_size=0.5, segment_length=1.3, rng=0
-    )
-    headings = [arm.headings[0]]
-    for a in longer.angles:
-        headings.append((headings[-1] + a) % 72)
-    arm.headings[:] = headings
-    arm.update_pose()
-    assert arm.reached()  # (the arena scales with the link: the same 12 steps)
+    # (the arena scales with the link: the same 12 steps)
+    assert _reaches(4, 0.5, None, longer.angles, segment_length=1.3)
     cycled = analysis._step_bound({"n_segments": 3, "target_cells": "[[12, 14]]"}, 1000)
     assert cycled == 2 * criterion.HALF_TURN
